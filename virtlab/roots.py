@@ -1,0 +1,59 @@
+"""The one root-finder wrapper of virtlab: a vectorised, bracketed, safeguarded Newton iteration.
+
+Every equation the lab solves in one unknown (spacing -> shape parameter, the failure point,
+the equilibrium of a discrete branch) goes through :func:`bracketed_newton`.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from .errors import SolverError
+from .types import FloatArray
+
+
+def bracketed_newton(
+    residual: Callable[[FloatArray], tuple[FloatArray, FloatArray]],
+    lower: FloatArray,
+    upper: FloatArray,
+    *,
+    tol: float = 1e-15,
+    max_iter: int = 200,
+    what: str = "root",
+) -> FloatArray:
+    """Solve ``g(u) = 0`` elementwise for ``u`` in ``[lower, upper]``, where ``g`` changes sign.
+
+    ``residual(u)`` returns ``(g, dg/du)``.  Newton steps that leave the current bracket are
+    replaced by bisection, so the iteration always converges; it stops when the step is below
+    ``tol * max(1, |u|)``, or ``g`` is exactly zero.
+
+    Raises
+    ------
+    SolverError
+        if the bracket does not enclose a sign change or the iteration does not settle.
+    """
+    lo = np.array(lower, dtype=float, copy=True)
+    hi = np.array(upper, dtype=float, copy=True)
+    g_lo, _ = residual(lo)
+    g_hi, _ = residual(hi)
+    if np.any(np.sign(g_lo) * np.sign(g_hi) > 0):
+        raise SolverError(f"{what}: the bracket does not enclose a solution")
+    u = np.where(np.abs(g_lo) < np.abs(g_hi), lo, hi)
+    for _ in range(max_iter):
+        g, dg = residual(u)
+        same_as_lo = np.sign(g) == np.sign(g_lo)
+        lo = np.where(same_as_lo, u, lo)
+        hi = np.where(same_as_lo, hi, u)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = -g / dg
+        trial = u + step
+        inside = np.isfinite(trial) & (trial > np.minimum(lo, hi)) & (trial < np.maximum(lo, hi))
+        new = np.where(inside, trial, 0.5 * (lo + hi))
+        done = (np.abs(new - u) <= tol * np.maximum(1.0, np.abs(u))) | (g == 0)
+        u = np.where(g == 0, u, new)
+        if np.all(done):
+            return u
+    g, _ = residual(u)
+    raise SolverError(f"{what}: no convergence in {max_iter} iterations", residual=float(np.max(np.abs(g))))
