@@ -1,0 +1,32 @@
+"""virtlab: a virtual mechanical-testing lab for 2D clusters of adhering elastic cells.
+
+The data flow, one module each::
+
+    protocol file -> protocols.Protocol -> solvers (analytic / discrete) -> run.Result tables
+                  -> measure (moduli, failure) -> report (markdown, figures)
+
+Quick start::
+
+    import virtlab
+    result = virtlab.run(virtlab.load_protocol("protocols/bead_tension.yaml"))
+    result.summary          # pandas DataFrame, one row per omega
+    result.curve            # one row per relaxation
+    virtlab.write_report(result, "reports/bead_tension")
+"""
+
+__version__ = "0.1.0"
+
+from .errors import InputError, SolverError  # noqa: E402
+from .protocols import Protocol, load_protocol  # noqa: E402
+from .run import Result, run  # noqa: E402
+from .scene import Scene  # noqa: E402
+
+
+def write_report(result, out_dir):
+    """Write the report folder of a run (see :func:`virtlab.report.write_report`)."""
+    from .report import write_report as _write
+
+    return _write(result, out_dir)
+
+
+__all__ = ["InputError", "Protocol", "Result", "Scene", "SolverError", "load_protocol", "run", "write_report", "__version__"]

@@ -57,6 +57,14 @@ class CellStates:
             if value is not None and not np.all(np.isfinite(value)):
                 raise SolverError(f"non-finite {f.name} in a relaxed state")
 
+    @staticmethod
+    def concat(parts: "list[CellStates]") -> "CellStates":
+        out = {}
+        for f in fields(CellStates):
+            values = [getattr(p, f.name) for p in parts]
+            out[f.name] = None if any(v is None for v in values) else np.concatenate(values)
+        return CellStates(**out)
+
     def take(self, index) -> "CellStates":
         return CellStates(
             **{

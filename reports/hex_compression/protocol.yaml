@@ -1,0 +1,27 @@
+name: hex_compression
+description: 'A hexagonal lattice of identical adhering cells, each touching six neighbours,
+  compressed to area strain -0.05 and then pulled apart until the contacts open.
+
+  '
+protocol: hexagonal_compression
+lattice: hexagonal
+omega:
+- 1.5
+- 2.0
+- 4.0
+- 8.0
+- 16.0
+reduced_volume: null
+load:
+  measure: area_strain
+  start: -0.03
+  stop: failure
+  points: 200
+solver: analytic
+solver_options: {}
+output:
+  curve: true
+  summary: true
+  report: true
+  figures: true
+  shapes: 4

@@ -1,0 +1,90 @@
+"""Command line: ``virtlab run PROTOCOL.yaml [--out DIR] [--set key=value ...]`` and friends.
+
+Bad input is one line naming the field and what is allowed, exit status 2, and nothing written.
+A solver that fails says why (exit status 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="virtlab", description="A virtual mechanical-testing lab for 2D adhering cell clusters.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run a protocol and write its report")
+    run.add_argument("protocol", type=Path, help="protocol YAML file (see protocols/)")
+    run.add_argument("--out", type=Path, default=None, help="output folder (default: reports/<protocol name>)")
+    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a protocol field, e.g. --set omega=2.5, --set omega=[2,4,8], --set load.points=50")
+    run.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+    check = sub.add_parser("validate", help="check a protocol file without running it")
+    check.add_argument("protocol", type=Path)
+    check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+
+    bench = sub.add_parser("bench", help="speed against error of the discrete solver (reports/speed_vs_error/)")
+    bench.add_argument("--out", type=Path, default=Path("reports/speed_vs_error"))
+    return parser
+
+
+def _run(args) -> int:
+    from . import load_protocol, run, write_report
+
+    started = time.perf_counter()
+    protocol = load_protocol(args.protocol, args.overrides)
+    result = run(protocol)
+    out = args.out or Path("reports") / protocol.name
+    write_report(result, out)
+    if not args.quiet:
+        print(result.summary.to_string(index=False, float_format=lambda v: f"{v:.8g}"))
+        for note in result.notes:
+            print(f"note: {note}")
+        print(f"wrote {out}/ ({result.solver_name} solver, {time.perf_counter() - started:.2f} s)")
+    return 0
+
+
+def _validate(args) -> int:
+    from . import load_protocol
+
+    protocol = load_protocol(args.protocol, args.overrides)
+    print(f"{args.protocol}: valid {protocol.kind} protocol on the {protocol.lattice.name} lattice")
+    return 0
+
+
+def _bench(args) -> int:
+    try:
+        from .bench import write_speed_vs_error
+    except ImportError:
+        print("virtlab: error: bench: the discrete solver is not available in this build", file=sys.stderr)
+        return 2
+    table = write_speed_vs_error(args.out)
+    print(table.to_string(index=False))
+    print(f"wrote {args.out}/")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    from .errors import InputError, SolverError
+
+    commands = {"run": _run, "validate": _validate, "bench": _bench}
+    try:
+        return commands[args.command](args)
+    except InputError as exc:
+        print(f"virtlab: error: {exc}", file=sys.stderr)
+        return 2
+    except SolverError as exc:
+        print(f"virtlab: solver failed: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("virtlab: interrupted; nothing was written", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,21 @@
+"""Protocols: schedules of prescribed spacings, loaded from and saved to YAML."""
+
+from ._protocol import (
+    BiaxialPressure,
+    HexagonalCompression,
+    LoadSchedule,
+    OutputOptions,
+    Protocol,
+    UniaxialPull,
+    load_protocol,
+)
+
+__all__ = [
+    "BiaxialPressure",
+    "HexagonalCompression",
+    "LoadSchedule",
+    "OutputOptions",
+    "Protocol",
+    "UniaxialPull",
+    "load_protocol",
+]

@@ -1,0 +1,218 @@
+"""Protocol files: the one place where user input is parsed and validated.
+
+A protocol file is YAML with these keys (all errors name the key and what is allowed)::
+
+    name: bead_tension                 # output folder name; letters, digits, - and _
+    description: free text             # optional
+    protocol: uniaxial_pull            # uniaxial_pull | biaxial_pressure | hexagonal_compression
+    lattice: chain                     # chain | square | hexagonal (must suit the protocol)
+    omega: [2, 4, 8]                   # adhesion potential(s), each > 1
+    reduced_volume: null               # optional area constraint pi*v, 0 < v < 1 (discrete solver)
+    load:
+      measure: strain                  # strain (R-R0)/R0 | area_strain R^2/R0^2-1 | spacing R
+      start: -0.2
+      stop: failure                    # a number or 'failure'; omit with points: 1 for one state
+      points: 200
+    solver: analytic                   # analytic | discrete | auto
+    solver_options: {}                 # passed to the solver (e.g. nodes_per_piece)
+    output:
+      curve: true                      # curve.csv
+      summary: true                    # summary.csv
+      report: true                     # report.md
+      figures: true                    # PNG figures
+      shapes: 4                        # cell shapes drawn at this many loads
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+from typing import Any
+
+import yaml
+
+from ..errors import InputError
+from ..types import LATTICES, PROTOCOL_KINDS, SCHEDULE_MEASURES, SOLVER_NAMES
+
+ALLOWED_LATTICES = {
+    "uniaxial_pull": ("chain",),
+    "biaxial_pressure": ("square", "hexagonal"),
+    "hexagonal_compression": ("hexagonal",),
+}
+DEFAULT_LATTICE = {"uniaxial_pull": "chain", "biaxial_pressure": "square", "hexagonal_compression": "hexagonal"}
+
+_TOP_KEYS = {"name", "description", "protocol", "lattice", "omega", "reduced_volume", "load", "solver", "solver_options", "output", "units"}
+_LOAD_KEYS = {"measure", "start", "stop", "points"}
+_OUTPUT_KEYS = {"curve", "summary", "report", "figures", "shapes"}
+_OUTPUT_DEFAULTS = {"curve": True, "summary": True, "report": True, "figures": True, "shapes": 4}
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+def read_yaml_text(text: str, source: str) -> dict[str, Any]:
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or "not valid YAML"
+        raise InputError(source, f"malformed YAML{where}: {problem}") from None
+    if not isinstance(data, dict):
+        raise InputError(source, "a protocol file must be a YAML mapping of keys (name, protocol, omega, load, ...)")
+    return data
+
+
+def apply_overrides(data: dict[str, Any], overrides: list[str] | tuple[str, ...]) -> dict[str, Any]:
+    """Apply ``key=value`` overrides (dotted keys for nested fields, values parsed as YAML)."""
+    data = copy.deepcopy(data)
+    for item in overrides:
+        if "=" not in item:
+            raise InputError("--set", f"expected key=value, got {item!r}")
+        key, raw = item.split("=", 1)
+        key = key.strip()
+        try:
+            value = yaml.safe_load(raw) if raw.strip() else None
+        except yaml.YAMLError:
+            raise InputError(f"--set {key}", f"value {raw!r} is not a number, list or string") from None
+        parts = key.split(".")
+        target = data
+        for part in parts[:-1]:
+            node = target.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise InputError(f"--set {key}", f"{part!r} is not a section")
+            target = node
+        target[parts[-1]] = value
+    return data
+
+
+def _number(field: str, value: Any, *, allow_failure: bool = False) -> float | str:
+    if allow_failure and value == "failure":
+        return "failure"
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        allowed = "a number or 'failure'" if allow_failure else "a number"
+        raise InputError(field, f"expected {allowed}, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise InputError(field, f"must be finite, got {value!r}")
+    return value
+
+
+def _flag(field: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise InputError(field, f"expected true or false, got {value!r}")
+    return value
+
+
+def _unknown(section: str, given: dict, allowed: set) -> None:
+    extra = sorted(set(given) - allowed)
+    if extra:
+        prefix = f"{section}." if section else ""
+        raise InputError(f"{prefix}{extra[0]}", f"unknown key; allowed: {', '.join(sorted(allowed))}")
+
+
+def validate(data: dict[str, Any]) -> dict[str, Any]:
+    """Check every field and return a normalised copy (defaults filled in, omega a tuple)."""
+    _unknown("", data, _TOP_KEYS)
+    out: dict[str, Any] = {}
+
+    kind = data.get("protocol")
+    if kind not in PROTOCOL_KINDS:
+        raise InputError("protocol", f"got {kind!r}; allowed: {', '.join(PROTOCOL_KINDS)}")
+    out["protocol"] = kind
+
+    name = data.get("name", kind)
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise InputError("name", f"got {name!r}; use letters, digits, '-', '_' or '.'")
+    out["name"] = name
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise InputError("description", "must be text")
+    out["description"] = description
+
+    lattice = data.get("lattice", DEFAULT_LATTICE[kind])
+    if lattice not in LATTICES:
+        raise InputError("lattice", f"unknown lattice {lattice!r}; allowed: {', '.join(LATTICES)}")
+    if lattice not in ALLOWED_LATTICES[kind]:
+        raise InputError("lattice", f"{kind} loads the {' or '.join(ALLOWED_LATTICES[kind])} lattice, not {lattice!r}")
+    out["lattice"] = lattice
+
+    if "omega" not in data:
+        raise InputError("omega", "missing; give the adhesion potential, a number > 1 or a list of them")
+    raw_omega = data["omega"]
+    omegas = raw_omega if isinstance(raw_omega, list) else [raw_omega]
+    if not omegas:
+        raise InputError("omega", "the list is empty; give at least one adhesion potential > 1")
+    values = []
+    for item in omegas:
+        value = _number("omega", item)
+        if value <= 1.0:
+            raise InputError(
+                "omega",
+                f"{value:g} is not > 1: no adhesive equilibrium exists for omega <= 1 "
+                "(free arcs of radius 1/sqrt(omega) would be longer than the cell)",
+            )
+        values.append(value)
+    if len(set(values)) != len(values):
+        raise InputError("omega", "contains a value twice")
+    out["omega"] = tuple(values)
+
+    volume = data.get("reduced_volume")
+    if volume is not None:
+        volume = _number("reduced_volume", volume)
+        if not 0.0 < volume < 1.0:
+            raise InputError("reduced_volume", f"{volume:g} is outside (0, 1); a circle of perimeter 2 pi has v = 1")
+    out["reduced_volume"] = volume
+
+    solver = data.get("solver", "auto")
+    if solver not in SOLVER_NAMES:
+        raise InputError("solver", f"got {solver!r}; allowed: {', '.join(SOLVER_NAMES)}")
+    if solver == "analytic" and volume is not None:
+        raise InputError("solver", "the analytic cell has no area constraint; use discrete or auto with reduced_volume")
+    out["solver"] = solver
+    options = data.get("solver_options", {}) or {}
+    if not isinstance(options, dict):
+        raise InputError("solver_options", "must be a mapping of option names to values")
+    out["solver_options"] = dict(options)
+
+    load = data.get("load")
+    if not isinstance(load, dict):
+        raise InputError("load", "missing or not a mapping; give measure, start, stop and points")
+    _unknown("load", load, _LOAD_KEYS)
+    measure = load.get("measure", "strain")
+    if measure not in SCHEDULE_MEASURES:
+        raise InputError("load.measure", f"got {measure!r}; allowed: {', '.join(SCHEDULE_MEASURES)}")
+    points = load.get("points", 100)
+    if isinstance(points, bool) or not isinstance(points, int) or not 1 <= points <= 100_000:
+        raise InputError("load.points", f"got {points!r}; allowed: a whole number from 1 to 100000")
+    if "start" not in load:
+        raise InputError("load.start", "missing; give the first load of the schedule")
+    start = _number("load.start", load["start"], allow_failure=True)
+    stop = load.get("stop", start if points == 1 else None)
+    if stop is None:
+        raise InputError("load.stop", "missing; give a number or 'failure'")
+    stop = _number("load.stop", stop, allow_failure=True)
+    if points > 1 and start == stop:
+        raise InputError("load.stop", "equals load.start; give a range or points: 1")
+    if measure == "spacing":
+        for field, value in (("load.start", start), ("load.stop", stop)):
+            if value != "failure" and value <= 0:
+                raise InputError(field, f"a spacing must be > 0, got {value:g}")
+    out["load"] = {"measure": measure, "start": start, "stop": stop, "points": points}
+
+    output = data.get("output", {}) or {}
+    if not isinstance(output, dict):
+        raise InputError("output", f"must be a mapping with keys {', '.join(sorted(_OUTPUT_KEYS))}")
+    _unknown("output", output, _OUTPUT_KEYS)
+    merged = {**_OUTPUT_DEFAULTS, **output}
+    for key in ("curve", "summary", "report", "figures"):
+        merged[key] = _flag(f"output.{key}", merged[key])
+    shapes = merged["shapes"]
+    if isinstance(shapes, bool) or not isinstance(shapes, int) or not 0 <= shapes <= 12:
+        raise InputError("output.shapes", f"got {shapes!r}; allowed: a whole number from 0 to 12")
+    out["output"] = merged
+
+    units = data.get("units")
+    if units is not None and not isinstance(units, dict):
+        raise InputError("units", "must be a mapping (see the README's units section)")
+    out["units"] = units
+    return out

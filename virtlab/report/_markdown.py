@@ -1,0 +1,123 @@
+"""The markdown report of a run: parameters, tables, the paper's values beside virtlab's, figures."""
+
+from __future__ import annotations
+
+import math
+
+import pandas as pd
+
+from .. import __version__
+from ..run import Result
+from . import _paper
+
+
+def _fmt(value, digits: int = 10) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)) or value is pd.NA:
+        return ""
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+def _table(frame: pd.DataFrame, digits: int = 10) -> str:
+    cols = [c for c in frame.columns if not frame[c].isna().all()]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for _, row in frame.iterrows():
+        lines.append("| " + " | ".join(_fmt(row[c], digits) for c in cols) + " |")
+    return "\n".join(lines)
+
+
+def _paper_comparison(result: Result) -> str:
+    s = result.summary
+    n = result.protocol.lattice.neighbours
+    rows = []
+    for _, r in s.iterrows():
+        e_paper = _paper.equilibrium_energy(r["omega"])
+        r_paper = _paper.equilibrium_spacing(r["omega"], n)
+        rows.append(("E0 (Eq. 36)", r["omega"], e_paper, r["E0"]))
+        rows.append(("R0 (Eq. 37)", r["omega"], r_paper, r["R0"]))
+    lines = [
+        "| quantity | omega | paper | virtlab | virtlab - paper |",
+        "|---|---|---|---|---|",
+    ]
+    for name, omega, paper, ours in rows:
+        lines.append(f"| {name} | {omega:g} | {paper:.15g} | {ours:.15g} | {ours - paper:.2e} |")
+    text = [
+        "The paper gives closed forms for the unloaded cell; virtlab computes the same numbers from "
+        "the elliptic-integral solution at q = 1 (no closed form used):",
+        "",
+        "\n".join(lines),
+    ]
+    if result.protocol.lattice.name == "chain" and len(s):
+        mu = float(s["poisson_ratio"].iloc[0])
+        quoted = _paper.POISSON_RATIO_CHAIN
+        text += [
+            "",
+            "| quantity | paper | virtlab | virtlab - paper |",
+            "|---|---|---|---|",
+            f"| Poisson ratio mu (Eq. 34) | {quoted} | {mu:.15g} | {mu - quoted:.2e} |",
+            "",
+            f"**The paper's 0.6369 is a misprint.** virtlab's mu = {mu:.15f} is the same for every omega "
+            f"and equals 2/pi = {2 / math.pi:.15f} (difference {mu - 2 / math.pi:.1e}); "
+            "`docs/analytic_cell.md` derives mu = 2/pi exactly. Rounded to four places it is 0.6366, not 0.6369.",
+        ]
+    if result.protocol.lattice.name == "chain":
+        text += [
+            "",
+            "The paper says Y is 'nearly linear' in omega (Fig. 4a). Exactly, Y = 8 omega / (pi (pi + (2 - pi)/sqrt(omega))) "
+            "(derived in `docs/analytic_cell.md`): linear with a correction of relative size (pi - 2)/(pi sqrt(omega)).",
+        ]
+    else:
+        text += [
+            "",
+            "The paper gives Fig. 5 only as plots (no numbers to compare); its claim that the hexagonal "
+            "lattice has the larger bulk modulus at equal omega is checked in the square and hexagonal reports "
+            "against each other (run both protocols).",
+        ]
+    return "\n".join(text)
+
+
+def render(result: Result, figures: dict[str, str], dense_note: str | None) -> str:
+    p = result.protocol
+    response = "force per cell F = dE/dR (Eq. 35)" if p.response == "force" else "pressure P (Eqs. 40-41)"
+    parts = [
+        f"# {p.name}",
+        "",
+        p.description.strip(),
+        "",
+        "## Parameters",
+        "",
+        f"- protocol: `{p.kind}` on the **{p.lattice.name}** lattice (n = {p.lattice.neighbours} contacts per cell)",
+        f"- adhesion potential omega: {', '.join(f'{w:g}' for w in p.omega)}",
+        f"- area constraint: {'none (Delta p = 0)' if p.reduced_volume is None else f'reduced volume v = {p.reduced_volume:g}'}",
+        f"- load: {p.load.measure} from {p.load.start} to {p.load.stop}, {p.load.points} points; response: {response}",
+        f"- solver: {result.solver_name} (requested: {p.solver})",
+        f"- cells: perimeter 2 pi, bending rigidity kappa = 1; energies in kappa, lengths in perimeter/2 pi",
+        f"- run time: {result.wall_time:.3f} s (virtlab {__version__})",
+        "",
+        "## Results",
+        "",
+        "One row per omega (`summary.csv`); stiffness = d^2E/dR^2 at R0 (Eq. 32), Young's modulus Y = K R0/H0 (Eq. 33), "
+        "Poisson ratio -dH/dR (Eq. 34), bulk modulus K_A (Eqs. 39, 43), failure where the contact length B reaches 0.",
+        "",
+        _table(result.summary),
+        "",
+    ]
+    if result.notes:
+        parts += ["### Where the curves end", ""] + [f"- {note}" for note in result.notes] + [""]
+    parts += ["## The paper's values beside virtlab's", "", _paper_comparison(result), ""]
+    if figures:
+        parts += ["## Figures", ""]
+        if dense_note:
+            parts += [dense_note, ""]
+        for title, name in figures.items():
+            parts += [f"### {title}", "", f"![{title}]({name})", ""]
+    parts += [
+        "## Files",
+        "",
+        "- `curve.csv`: one row per relaxation (lattice, omega, R, strain, area_strain, energy, force, pressure, ...)",
+        "- `summary.csv`: one row per omega",
+        "- `protocol.yaml`: the protocol as run (after `--set` overrides)",
+        "",
+    ]
+    return "\n".join(parts)

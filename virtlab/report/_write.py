@@ -1,0 +1,74 @@
+"""Writing a run's output folder atomically: all of it, or nothing (the old folder is kept)."""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..run import Result, summary_over_adhesion
+from ..solvers import AnalyticSolver
+
+
+def _dense_summary(result: Result):
+    """A dense omega sweep for the panels' lines, when the analytic cell makes it cheap."""
+    if result.solver_name != "analytic":
+        return None, None
+    top = max(max(result.protocol.omega) * 1.1, 2.0)
+    omegas = np.geomspace(1.02, top, 80)
+    note = (
+        f"Lines: the analytic cell on 80 values of omega from 1.02 to {top:.3g} (the dashed failure boundary of "
+        "the paper's Figs. 4b/5b is its failure point at each omega); markers: the protocol's omegas."
+    )
+    return summary_over_adhesion(AnalyticSolver(), result.protocol.lattice, omegas), note
+
+
+def write_report(result: Result, out_dir: Path | str) -> Path:
+    """Write curve.csv, summary.csv, report.md, figures and protocol.yaml into ``out_dir``.
+
+    Everything is first written to a temporary sibling folder and then moved into place, so an
+    interrupted or failing write leaves the previous report untouched.
+    """
+    from . import _figures, _markdown  # matplotlib only when a report is written
+
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{out_dir.name}-", dir=out_dir.parent))
+    try:
+        opts = result.protocol.output
+        (tmp / "protocol.yaml").write_text(result.protocol.to_yaml())
+        if opts.curve:
+            result.curve.to_csv(tmp / "curve.csv", index=False)
+        if opts.summary:
+            result.summary.to_csv(tmp / "summary.csv", index=False)
+        figures: dict[str, str] = {}
+        dense, note = (None, None)
+        if opts.figures:
+            dense, note = _dense_summary(result)
+            curve_name = "force_strain.png" if result.protocol.response == "force" else "pressure_area_strain.png"
+            _figures.load_curve(result, dense, tmp / curve_name)
+            figures["Load curve, failure points marked x"] = curve_name
+            if len(result.protocol.omega) > 1 or dense is not None:
+                panels = "fig4_panels.png" if result.protocol.response == "force" else "fig5_panels.png"
+                _figures.paper_panels(result, dense, tmp / panels)
+                figures["The paper's Fig. 4 panels" if panels.startswith("fig4") else "The paper's Fig. 5 panels"] = panels
+            if opts.shapes:
+                _figures.shapes(result, tmp / "shapes.png")
+                figures["Cell shapes (neighbours in grey)"] = "shapes.png"
+        if opts.report:
+            (tmp / "report.md").write_text(_markdown.render(result, figures, note))
+        if out_dir.exists():
+            old = out_dir.with_name(f".old-{out_dir.name}")
+            if old.exists():
+                shutil.rmtree(old)
+            out_dir.rename(old)
+            tmp.rename(out_dir)
+            shutil.rmtree(old)
+        else:
+            tmp.rename(out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_dir
