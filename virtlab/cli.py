@@ -29,7 +29,18 @@ def _parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="speed against error of the discrete solver (reports/speed_vs_error/)")
     bench.add_argument("--out", type=Path, default=Path("reports/speed_vs_error"))
+    for add in _extensions():
+        add(sub)
     return parser
+
+
+def _extensions():
+    """Subcommands defined beside their layer (``virtlab.studies``: sweep, compare)."""
+    try:
+        from .studies._cli import add_subcommands
+    except ImportError:
+        return []
+    return [add_subcommands]
 
 
 def _run(args) -> int:
@@ -74,7 +85,8 @@ def main(argv: list[str] | None = None) -> int:
 
     commands = {"run": _run, "validate": _validate, "bench": _bench}
     try:
-        return commands[args.command](args)
+        handler = commands.get(args.command) or args.handler  # extensions set args.handler
+        return handler(args)
     except InputError as exc:
         print(f"virtlab: error: {exc}", file=sys.stderr)
         return 2

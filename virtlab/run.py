@@ -113,6 +113,10 @@ def run(protocol: Protocol, solver: Solver | None = None) -> Result:
             )
     curve = pd.concat(frames, ignore_index=True)
     summary = summary_frame([r.summary for r in runs])
+    if protocol.units is not None:  # SI columns beside the dimensionless ones
+        from .units import unit_system
+
+        curve, summary = unit_system(protocol.units).with_si_columns(protocol.lattice, curve, summary)
     return Result(
         protocol=protocol,
         solver_name=solver.name,
