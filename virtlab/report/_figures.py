@@ -24,8 +24,8 @@ _DPI = 110
 def _response(result: Result) -> tuple[str, str, str, str]:
     """Column names and labels of the load curve: force-strain (chain) or pressure-area strain."""
     if result.protocol.response == "force":
-        return "strain", "force", r"strain $\xi = (R-R_0)/R_0$", r"force per cell $F = dE/dR$"
-    return "area_strain", "pressure", r"area strain $\sigma = R^2/R_0^2 - 1$", r"pressure $P$"
+        return "strain", "force", "strain ξ = (R − R₀)/R₀", "force per cell F = dE/dR"
+    return "area_strain", "pressure", "area strain σ = R²/R₀² − 1", "pressure P"
 
 
 def _curves(ax, result: Result, boundary: pd.DataFrame | None) -> None:
@@ -33,7 +33,7 @@ def _curves(ax, result: Result, boundary: pd.DataFrame | None) -> None:
     colours = plt.cm.viridis(np.linspace(0.0, 0.9, len(result.protocol.omega)))
     for colour, (omega, rows) in zip(colours, result.curve.groupby("omega", sort=False)):
         y = rows[ycol].to_numpy(dtype=float)
-        ax.plot(rows[xcol], y, color=colour, lw=1.4, label=rf"$\omega = {omega:g}$")
+        ax.plot(rows[xcol], y, color=colour, lw=1.4, label=f"ω = {omega:g}")
         end = rows[rows["failure_point"]]
         if len(end):
             ax.plot(end[xcol], end[ycol].to_numpy(dtype=float), "x", color=colour, ms=7, mew=2)
@@ -60,9 +60,9 @@ def paper_panels(result: Result, dense: pd.DataFrame | None, path: Path) -> None
     """The four panels of the paper's Fig. 4 (chain) or Fig. 5 (square / hexagonal)."""
     chain = result.protocol.response == "force"
     s = result.summary
-    modulus, modulus_label = ("youngs_modulus", "Young's modulus $Y$") if chain else ("bulk_modulus", "bulk modulus $K_A$")
-    strain_col, strain_label = ("failure_strain", r"failure strain $\xi_m$") if chain else ("failure_area_strain", r"failure area strain $\sigma_m$")
-    strength, strength_label = ("failure_force", "pull-off force $F_m$") if chain else ("failure_pressure", "failure pressure $P_m$")
+    modulus, modulus_label = ("youngs_modulus", "Young's modulus Y") if chain else ("bulk_modulus", "bulk modulus K_A")
+    strain_col, strain_label = ("failure_strain", "failure strain ξ_m") if chain else ("failure_area_strain", "failure area strain σ_m")
+    strength, strength_label = ("failure_force", "pull-off force F_m") if chain else ("failure_pressure", "failure pressure P_m")
     fig, axes = plt.subplots(2, 2, figsize=(9, 7))
     for ax, (col, label), tag in zip(
         axes.flat[[0, 2, 3]], [(modulus, modulus_label), (strain_col, strain_label), (strength, strength_label)], "acd"
@@ -70,7 +70,7 @@ def paper_panels(result: Result, dense: pd.DataFrame | None, path: Path) -> None
         if dense is not None:
             ax.plot(dense["omega"], dense[col].astype(float), "-", color="C0", lw=1.2, label="virtlab (dense)")
         ax.plot(s["omega"], s[col].astype(float), "o", color="C1", ms=5, label="protocol's omega")
-        ax.set_xlabel(r"adhesion potential $\omega$")
+        ax.set_xlabel("adhesion potential ω")
         ax.set_ylabel(label)
         ax.set_title(f"({tag})", loc="left", fontsize=9)
         ax.legend(fontsize=7, frameon=False)
@@ -119,7 +119,7 @@ def shapes(result: Result, path: Path, max_rows: int = 3) -> None:
         ax.set_ylim(-0.5 * width, 0.62 * width)
         ax.set_xticks([])
         ax.set_yticks([])
-        ax.set_ylabel(f"$\\omega$ = {scene_run.scene.adhesion:g}")
+        ax.set_ylabel(f"ω = {scene_run.scene.adhesion:g}")
     fig.subplots_adjust(left=0.05, right=0.99, top=0.99, bottom=0.01, hspace=0.05)
     fig.savefig(path, dpi=_DPI)
     plt.close(fig)

@@ -27,7 +27,7 @@ def _table(frame: pd.DataFrame, digits: int = 10) -> str:
     return "\n".join(lines)
 
 
-def _paper_comparison(result: Result) -> str:
+def _paper_comparison(result: Result, other: pd.DataFrame | None) -> str:
     s = result.summary
     n = result.protocol.lattice.neighbours
     rows = []
@@ -67,17 +67,31 @@ def _paper_comparison(result: Result) -> str:
             "The paper says Y is 'nearly linear' in omega (Fig. 4a). Exactly, Y = 8 omega / (pi (pi + (2 - pi)/sqrt(omega))) "
             "(derived in `docs/analytic_cell.md`): linear with a correction of relative size (pi - 2)/(pi sqrt(omega)).",
         ]
-    else:
+    elif other is not None:
+        mine = result.protocol.lattice.name
+        theirs = other["lattice"].iloc[0]
+        lines = [f"| omega | K_A {mine} | K_A {theirs} | hexagonal / square |", "|---|---|---|---|"]
+        holds = True
+        for (_, a), (_, b) in zip(s.iterrows(), other.iterrows()):
+            hexa, square = (a, b) if mine == "hexagonal" else (b, a)
+            ratio = float(hexa["bulk_modulus"]) / float(square["bulk_modulus"])
+            holds &= ratio > 1
+            lines.append(f"| {a['omega']:g} | {float(a['bulk_modulus']):.10g} | {float(b['bulk_modulus']):.10g} | {ratio:.6g} |")
+        verdict = "holds at every omega here" if holds else "does NOT hold at every omega here"
         text += [
             "",
-            "The paper gives Fig. 5 only as plots (no numbers to compare); its claim that the hexagonal "
-            "lattice has the larger bulk modulus at equal omega is checked in the square and hexagonal reports "
-            "against each other (run both protocols).",
+            "The paper gives Fig. 5 only as plots (no numbers to compare). Its claim that the hexagonal lattice "
+            f"has the larger bulk modulus at equal omega (text under Fig. 5a) {verdict} "
+            "(the other lattice computed with the analytic cell at the same omegas). The ratio does not depend on omega: "
+            "at R0 every lattice has d^2E/dR^2 = n omega^(3/2) cos^2(phi0/2) / (4 sin^3(phi0/2) M_n), with M_n a number "
+            "fixed by n (`docs/analytic_cell.md`, Sec. 3):",
+            "",
+            "\n".join(lines),
         ]
     return "\n".join(text)
 
 
-def render(result: Result, figures: dict[str, str], dense_note: str | None) -> str:
+def render(result: Result, figures: dict[str, str], dense_note: str | None, other: pd.DataFrame | None = None) -> str:
     p = result.protocol
     response = "force per cell F = dE/dR (Eq. 35)" if p.response == "force" else "pressure P (Eqs. 40-41)"
     parts = [
@@ -105,7 +119,7 @@ def render(result: Result, figures: dict[str, str], dense_note: str | None) -> s
     ]
     if result.notes:
         parts += ["### Where the curves end", ""] + [f"- {note}" for note in result.notes] + [""]
-    parts += ["## The paper's values beside virtlab's", "", _paper_comparison(result), ""]
+    parts += ["## The paper's values beside virtlab's", "", _paper_comparison(result, other), ""]
     if figures:
         parts += ["## Figures", ""]
         if dense_note:

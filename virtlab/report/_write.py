@@ -25,6 +25,15 @@ def _dense_summary(result: Result):
     return summary_over_adhesion(AnalyticSolver(), result.protocol.lattice, omegas), note
 
 
+def _other_lattice_summary(result: Result):
+    """Square vs hexagonal bulk modulus at the same omegas (the paper's claim under Fig. 5a)."""
+    name = result.protocol.lattice.name
+    if name == "chain" or result.protocol.reduced_volume is not None:
+        return None
+    other = "hexagonal" if name == "square" else "square"
+    return summary_over_adhesion(AnalyticSolver(), other, result.protocol.omega)
+
+
 def write_report(result: Result, out_dir: Path | str) -> Path:
     """Write curve.csv, summary.csv, report.md, figures and protocol.yaml into ``out_dir``.
 
@@ -58,7 +67,7 @@ def write_report(result: Result, out_dir: Path | str) -> Path:
                 _figures.shapes(result, tmp / "shapes.png")
                 figures["Cell shapes (neighbours in grey)"] = "shapes.png"
         if opts.report:
-            (tmp / "report.md").write_text(_markdown.render(result, figures, note))
+            (tmp / "report.md").write_text(_markdown.render(result, figures, note, _other_lattice_summary(result)))
         if out_dir.exists():
             old = out_dir.with_name(f".old-{out_dir.name}")
             if old.exists():
