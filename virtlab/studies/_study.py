@@ -1,0 +1,270 @@
+"""Study files: a protocol and the parameters to vary, expanded into points (PyBaMM's ``BatchStudy``).
+
+A study file is YAML (all errors name the key and what is allowed)::
+
+    name: chain_omega                  # store and report folder name
+    description: free text             # optional
+    protocol: ../protocols/bead_tension.yaml   # a path relative to the study file, or a list
+                                       # of paths (a dimension named protocol_file: e.g. lattices)
+    set:                               # fixed overrides applied to every point (dotted keys)
+      load.points: 20
+    vary:                              # each key a dotted protocol field; values one of
+      omega: {geomspace: [1.1, 50, 20]}   #   a list, a single value,
+      load.start: [-0.1, -0.05]           #   {linspace: [a, b, n]}, {geomspace: [a, b, n]},
+                                          #   {arange: [start, stop, step]}
+    combine: grid                      # grid (every combination) | zip (lists side by side)
+    store_curve: false                 # also keep each point's curve table
+
+A *point* is one protocol run with the overrides of one combination.  Its key hashes the
+point's full protocol mapping and the virtlab version, so a changed protocol file or a new
+virtlab release gives new keys (and new runs) while an unchanged one is never recomputed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+
+from .. import __version__
+from ..errors import InputError
+from ..protocols import _schema
+
+Combine = Literal["grid", "zip"]
+PROTOCOL_DIMENSION = "protocol_file"
+
+_TOP_KEYS = {"name", "description", "protocol", "set", "vary", "combine", "store_curve"}
+_RANGES = {"linspace", "geomspace", "arange"}
+_MAX_POINTS = 1_000_000
+
+
+@dataclass(frozen=True)
+class Point:
+    """One run of a study.
+
+    Attributes
+    ----------
+    index : int
+        Position in the study's plan (tables are sorted by it).
+    key : str
+        Hash of the point's protocol mapping and the virtlab version: the store's primary key.
+    params : dict
+        The varied values of this point, by dotted key (and ``protocol_file``).
+    protocol : dict
+        The raw protocol mapping with every override applied (validated when the point runs).
+    """
+
+    index: int
+    key: str
+    params: dict[str, Any]
+    protocol: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Study:
+    """A parsed study file: its name, the dimensions varied and every point."""
+
+    name: str
+    description: str
+    source: str
+    dimensions: tuple[str, ...]
+    points: tuple[Point, ...]
+    store_curve: bool
+    text: str
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+
+def point_key(protocol: dict[str, Any]) -> str:
+    """The store key of a point: sha256 of its canonical protocol mapping and ``virtlab.__version__``."""
+    canonical = json.dumps({"protocol": protocol, "virtlab": __version__}, sort_keys=True, default=str)
+    return hashlib.sha256(canonical.encode()).hexdigest()[:32]
+
+
+def _as_python(value: Any) -> Any:
+    """numpy scalars to plain Python numbers (YAML, JSON and hashes see the same value)."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float):
+        return float(f"{value:.15g}")  # geomspace/linspace round-off must not change keys
+    return value
+
+
+def expand_values(field: str, spec: Any) -> list[Any]:
+    """A list of values from a list, a single value or a ``{linspace|geomspace|arange: [...]}`` range."""
+    if isinstance(spec, dict):
+        if len(spec) != 1 or next(iter(spec)) not in _RANGES:
+            raise InputError(field, f"a range is one of {', '.join(sorted(_RANGES))}, e.g. {{geomspace: [1.1, 50, 20]}}; got {spec!r}")
+        (kind, args), = spec.items()
+        if not isinstance(args, list) or len(args) != 3 or not all(
+            isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in args
+        ):
+            raise InputError(f"{field}.{kind}", f"expected three numbers [start, stop, {'step' if kind == 'arange' else 'count'}], got {args!r}")
+        start, stop, third = args
+        if kind == "arange":
+            if third <= 0 or (stop - start) / third > _MAX_POINTS:
+                raise InputError(f"{field}.arange", f"the step must be > 0 and give at most {_MAX_POINTS} values; got {third!r}")
+            values = np.arange(start, stop, third)
+        else:
+            if isinstance(third, float) and not third.is_integer() or third < 1:
+                raise InputError(f"{field}.{kind}", f"the count must be a whole number >= 1, got {third!r}")
+            if kind == "geomspace" and (start <= 0 or stop <= 0):
+                raise InputError(f"{field}.geomspace", f"both ends must be > 0, got {start!r} and {stop!r}")
+            values = (np.geomspace if kind == "geomspace" else np.linspace)(start, stop, int(third))
+        out = [_as_python(v) for v in values]
+    elif isinstance(spec, list):
+        out = [_as_python(v) for v in spec]
+    else:
+        out = [_as_python(spec)]
+    if not out:
+        raise InputError(field, "gives no values")
+    return out
+
+
+def _read_mapping(path: Path) -> tuple[dict[str, Any], str]:
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise InputError(str(path), "no such study file") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise InputError(str(path), f"cannot read the study file ({exc.__class__.__name__})") from None
+    data = _schema.read_yaml_text(text, str(path))
+    return data, text
+
+
+def load_study(path: str | Path) -> Study:
+    """Read a study file and expand it into points.
+
+    Raises
+    ------
+    InputError
+        for a malformed study (unknown key, a bad range, a missing protocol file, a base
+        protocol that is invalid with the fixed ``set`` overrides).  A single point that is
+        invalid (e.g. ``omega <= 1`` in a grid) is not an error here: it fails when run and
+        is recorded with its message.
+    """
+    path = Path(path)
+    data, text = _read_mapping(path)
+    extra = sorted(set(data) - _TOP_KEYS)
+    if extra:
+        raise InputError(extra[0], f"unknown key in a study file; allowed: {', '.join(sorted(_TOP_KEYS))}")
+    name = data.get("name", path.stem)
+    if not isinstance(name, str) or not _schema._NAME.match(name):
+        raise InputError("name", f"got {name!r}; use letters, digits, '-', '_' or '.'")
+    description = data.get("description", "") or ""
+    combine = data.get("combine", "grid")
+    if combine not in ("grid", "zip"):
+        raise InputError("combine", f"got {combine!r}; allowed: grid, zip")
+    store_curve = data.get("store_curve", False)
+    if not isinstance(store_curve, bool):
+        raise InputError("store_curve", f"expected true or false, got {store_curve!r}")
+
+    fixed = data.get("set", {}) or {}
+    if not isinstance(fixed, dict):
+        raise InputError("set", "must be a mapping of dotted protocol keys to values, e.g. {load.points: 20}")
+    vary = data.get("vary", {}) or {}
+    if not isinstance(vary, dict):
+        raise InputError("vary", "must be a mapping of dotted protocol keys to values or ranges")
+
+    sources = data.get("protocol")
+    if sources is None:
+        raise InputError("protocol", "missing; give the protocol file (relative to the study file) or a list of them")
+    sources = sources if isinstance(sources, list) else [sources]
+    if not sources or not all(isinstance(s, str) for s in sources):
+        raise InputError("protocol", f"expected a path or a list of paths, got {data.get('protocol')!r}")
+    bases: dict[str, dict[str, Any]] = {}
+    for source in sources:
+        protocol_path = (path.parent / source).resolve()
+        try:
+            protocol_text = protocol_path.read_text()
+        except (FileNotFoundError, IsADirectoryError):
+            raise InputError("protocol", f"no such protocol file {source!r} (looked in {protocol_path.parent})") from None
+        raw = _schema.read_yaml_text(protocol_text, source)
+        bases[source] = _with_overrides(raw, fixed, field="set")
+        _check_base(bases[source], source, varied=set(vary) | {k.split(".")[0] for k in vary})
+
+    dimensions = {key: expand_values(f"vary.{key}", spec) for key, spec in vary.items()}
+    if len(sources) > 1:
+        dimensions = {PROTOCOL_DIMENSION: list(sources), **dimensions}
+    if PROTOCOL_DIMENSION in vary:
+        raise InputError(f"vary.{PROTOCOL_DIMENSION}", "give several protocol files as a list under protocol:")
+    names = list(dimensions)
+    if combine == "zip":
+        lengths = {len(v) for v in dimensions.values()}
+        if len(lengths) > 1:
+            raise InputError("combine", f"zip needs every varied list to have the same length; got {sorted(lengths)}")
+        combos = list(zip(*dimensions.values()))
+    else:
+        total = math.prod(len(v) for v in dimensions.values())
+        if total > _MAX_POINTS:
+            raise InputError("vary", f"the grid has {total} points; at most {_MAX_POINTS}")
+        combos = list(itertools.product(*dimensions.values()))
+
+    points, seen = [], {}
+    for combo in combos:
+        params = dict(zip(names, combo))
+        source = params.get(PROTOCOL_DIMENSION, sources[0])
+        overrides = {k: v for k, v in params.items() if k != PROTOCOL_DIMENSION}
+        protocol = _with_overrides(bases[source], overrides, field="vary")
+        key = point_key(protocol)
+        if key in seen:
+            raise InputError("vary", f"points {seen[key]} and {params} are the same run; remove the duplicate")
+        seen[key] = params
+        points.append(Point(len(points), key, params, protocol))
+    if not points:
+        raise InputError("vary", "the study has no points")
+    return Study(name, description, str(path), tuple(names), tuple(points), store_curve, text)
+
+
+def _with_overrides(raw: dict[str, Any], overrides: dict[str, Any], *, field: str) -> dict[str, Any]:
+    """Apply ``{dotted.key: value}`` overrides to a raw protocol mapping."""
+    items = []
+    for key, value in overrides.items():
+        if not isinstance(key, str) or not key:
+            raise InputError(field, f"keys must be dotted protocol fields, got {key!r}")
+        _check_key(field, key)
+        items.append((key, value))
+    out = _schema.apply_overrides(raw, [])
+    for key, value in items:
+        parts = key.split(".")
+        target = out
+        for part in parts[:-1]:
+            node = target.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise InputError(f"{field}.{key}", f"{part!r} is not a section of the protocol")
+            target = node
+        target[parts[-1]] = value
+    return out
+
+
+def _check_key(field: str, key: str) -> None:
+    """A varied or fixed key must name a protocol field (a typo should not fail every point)."""
+    from ..units import _KEYS as UNIT_KEYS
+
+    parts = key.split(".")
+    sections = {"load": _schema._LOAD_KEYS, "output": _schema._OUTPUT_KEYS, "units": UNIT_KEYS}
+    if parts[0] not in _schema._TOP_KEYS:
+        raise InputError(f"{field}.{key}", f"not a protocol field; allowed: {', '.join(sorted(_schema._TOP_KEYS))}")
+    if parts[0] in sections and len(parts) > 1 and parts[1] not in sections[parts[0]]:
+        raise InputError(f"{field}.{key}", f"not a field of {parts[0]}; allowed: {', '.join(sorted(sections[parts[0]]))}")
+
+
+def _check_base(raw: dict[str, Any], source: str, varied: set[str]) -> None:
+    """The base protocol must be valid, except in the fields the study varies."""
+    from ..protocols import Protocol
+    from ..units import resolve_omega
+
+    try:
+        Protocol.from_dict(resolve_omega(raw))
+    except InputError as exc:
+        if exc.field in varied or exc.field.split(".")[0] in varied or (exc.field == "omega" and "units" in varied):
+            return
+        raise InputError(f"{source}: {exc.field}", str(exc).split(": ", 1)[1]) from None
