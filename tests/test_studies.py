@@ -1,0 +1,182 @@
+"""Studies: expansion of study files, resumable sweeps on processes and on Dask, the store, the report."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from virtlab.cli import main
+from virtlab.errors import InputError
+from virtlab.studies import StudyStore, expand_values, load_study, run_study, write_study_report
+
+REPO = Path(__file__).resolve().parents[1]
+CHAIN = str(REPO / "protocols" / "bead_tension.yaml")
+SQUARE = str(REPO / "protocols" / "square_pressure.yaml")
+
+
+def _study(tmp_path: Path, name: str = "s", **fields) -> Path:
+    data = {"name": name, "protocol": CHAIN, "set": {"load.points": 5, "output.shapes": 0}, **fields}
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+# -- study files ----------------------------------------------------------------------------
+def test_geomspace_matches_numpy():
+    assert expand_values("vary.omega", {"geomspace": [1.1, 50, 20]}) == pytest.approx(list(np.geomspace(1.1, 50, 20)))
+    assert expand_values("vary.x", {"arange": [0, 1, 0.25]}) == pytest.approx([0, 0.25, 0.5, 0.75])
+    assert expand_values("vary.x", 3) == [3]
+
+
+def test_grid_is_every_combination_and_zip_pairs_lists(tmp_path):
+    grid = load_study(_study(tmp_path, vary={"omega": [2, 4, 8], "load.start": [-0.1, -0.05]}))
+    assert len(grid) == 6
+    assert grid.points[1].params == {"omega": 2, "load.start": -0.05}
+    assert grid.points[1].protocol["load"]["start"] == -0.05
+    zipped = load_study(_study(tmp_path, "z", vary={"omega": [2, 4], "load.start": [-0.1, -0.05]}, combine="zip"))
+    assert [p.params for p in zipped.points] == [{"omega": 2, "load.start": -0.1}, {"omega": 4, "load.start": -0.05}]
+
+
+def test_several_protocol_files_are_a_dimension(tmp_path):
+    study = load_study(_study(tmp_path, protocol=[CHAIN, SQUARE], vary={"omega": [2, 4]}))
+    assert study.dimensions == ("protocol_file", "omega")
+    assert {p.protocol["lattice"] for p in study.points} == {"chain", "square"}
+
+
+def test_point_key_changes_with_the_protocol_not_with_rereading(tmp_path):
+    a = load_study(_study(tmp_path, vary={"omega": [2, 4]}))
+    b = load_study(_study(tmp_path, vary={"omega": [2, 4]}))
+    c = load_study(_study(tmp_path, vary={"omega": [2, 4]}, set={"load.points": 6, "output.shapes": 0}))
+    assert [p.key for p in a.points] == [p.key for p in b.points]
+    assert not {p.key for p in a.points} & {p.key for p in c.points}
+
+
+@pytest.mark.parametrize(
+    "fields, field",
+    [
+        ({"vary": {"omgea": [2, 3]}}, "vary.omgea"),
+        ({"vary": {"load.pionts": [2, 3]}}, "vary.load.pionts"),
+        ({"vary": {"omega": {"logspace": [1, 2, 3]}}}, "vary.omega"),
+        ({"vary": {"omega": {"geomspace": [0, 2, 3]}}}, "vary.omega.geomspace"),
+        ({"vary": {"omega": [2, 3], "load.start": [-0.1]}, "combine": "zip"}, "combine"),
+        ({"protocol": "nowhere.yaml"}, "protocol"),
+        ({"colour": "red"}, "colour"),
+        ({"set": {"solver": "magic"}, "vary": {"omega": [2]}}, f"{CHAIN}: solver"),
+    ],
+)
+def test_bad_study_names_the_field(tmp_path, fields, field):
+    with pytest.raises(InputError) as err:
+        load_study(_study(tmp_path, **fields))
+    assert err.value.field == field
+
+
+def test_bad_study_is_one_line_and_exit_2_on_the_cli(tmp_path, capsys):
+    code = main(["sweep", str(_study(tmp_path, vary={"omgea": [2]})), "--out", str(tmp_path / "o"), "--quiet"])
+    assert code == 2
+    assert capsys.readouterr().err.strip().startswith("virtlab: error: vary.omgea: not a protocol field")
+
+
+# -- sweeps ---------------------------------------------------------------------------------
+OMEGAS = {"geomspace": [1.1, 50, 100]}
+
+
+def _comparable(results: pd.DataFrame) -> pd.DataFrame:
+    return results.reset_index(drop=True)
+
+
+def test_a_failed_point_is_recorded_and_the_sweep_goes_on(tmp_path):
+    study = load_study(_study(tmp_path, vary={"omega": [0.5, 2.0, 4.0]}))
+    sweep = run_study(study, tmp_path / "out", workers=2, progress=False)
+    assert (sweep.computed, sweep.failed) == (3, 1)
+    failed = sweep.results[sweep.results["status"] == "failed"]
+    assert failed["error"].iloc[0].startswith("InputError: omega: 0.5 is not > 1")
+    assert sweep.results.loc[sweep.results["status"] == "done", "youngs_modulus"].notna().all()
+    again = run_study(study, tmp_path / "out", workers=2, progress=False)
+    assert again.computed == 0  # the failed point is not retried by default
+    retried = run_study(study, tmp_path / "out", workers=2, progress=False, retry_failed=True)
+    assert retried.computed == 1
+
+
+def test_sweep_of_200_points_locally_and_on_dask_gives_identical_tables(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    study = load_study(_study(tmp_path, protocol=[CHAIN, SQUARE], vary={"omega": OMEGAS}))
+    assert len(study) == 200
+    local = run_study(study, tmp_path / "local", workers=2, progress=True)
+    assert (local.computed, local.failed) == (200, 0)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        on_dask = run_study(study, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False, export=False)
+    assert on_dask.computed == 200
+    pd.testing.assert_frame_equal(_comparable(local.results), _comparable(on_dask.results))
+    stored = pd.read_parquet(tmp_path / "local" / "results.parquet")
+    assert len(stored) == 200 and stored["youngs_modulus"].notna().sum() == 100
+    rerun = run_study(study, tmp_path / "local", workers=2, progress=False, export=False)
+    assert (rerun.skipped, rerun.computed) == (200, 0)
+    with StudyStore(tmp_path / "local") as store:
+        assert (store.points()["run_count"] == 1).all()
+
+
+def test_killed_sweep_loses_no_finished_point_and_recomputes_none(tmp_path):
+    # 2000 loads per point (~40 ms each) on one worker: the kill lands mid-sweep
+    path = _study(tmp_path, "slow", set={"load.points": 2000, "output.shapes": 0}, vary={"omega": {"geomspace": [1.1, 50, 200]}})
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "virtlab", "sweep", str(path), "--out", str(out), "--workers", "1", "--quiet"]
+    proc = subprocess.Popen(command, cwd=tmp_path, start_new_session=True, stderr=subprocess.PIPE)
+    store_file = out / "study.sqlite"
+    committed_before_kill = 0
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and committed_before_kill < 20:
+        time.sleep(0.05)
+        if store_file.exists():
+            try:
+                with sqlite3.connect(store_file, timeout=5) as db:
+                    committed_before_kill = db.execute("SELECT count(*) FROM points").fetchone()[0]
+            except sqlite3.OperationalError:
+                pass
+    os.killpg(proc.pid, signal.SIGKILL)  # the driver and its workers, no chance to clean up
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    with StudyStore(out) as store:
+        before = store.points()
+    finished_before = set(before.loc[before["status"] == "done", "key"])
+    assert 20 <= len(finished_before) < 200
+
+    resumed = run_study(load_study(path), out, workers=2, progress=False, export=False)
+    assert resumed.skipped == len(finished_before)
+    assert resumed.computed == 200 - len(finished_before)
+    with StudyStore(out) as store:
+        after = store.points()
+    assert (after["status"] == "done").all()
+    assert (after["run_count"] == 1).all()  # no point ran twice
+    kept = after.set_index("key").loc[sorted(finished_before), "finished_at"]
+    assert (kept == before.set_index("key").loc[sorted(finished_before), "finished_at"]).all()
+
+
+def test_report_is_regenerated_from_the_store_alone(tmp_path, capsys):
+    study = load_study(_study(tmp_path, vary={"omega": [2, 4, 8]}))
+    run_study(study, tmp_path / "out", workers=1, progress=False)
+    for name in ("report.md", "results.csv", "results.parquet"):
+        (tmp_path / "out" / name).unlink()
+    assert main(["study-report", str(tmp_path / "out" / "study.sqlite")]) == 0
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "3 points: 3 done" in text and "figures/vs_omega.png" in text
+    assert (tmp_path / "out" / "figures" / "vs_omega.png").stat().st_size > 0
+    assert len(pd.read_csv(tmp_path / "out" / "results.csv")) == 3
+    assert main(["study-report", str(tmp_path / "nowhere")]) == 2
+
+
+def test_curves_are_stored_on_request(tmp_path):
+    study = load_study(_study(tmp_path, vary={"omega": [2, 4]}, store_curve=True))
+    run_study(study, tmp_path / "out", workers=1, progress=False)
+    curves = pd.read_parquet(tmp_path / "out" / "curves.parquet")
+    assert len(curves) == 10 and set(curves["param_omega"]) == {2, 4}
+    assert write_study_report(tmp_path / "out").exists()
