@@ -19,13 +19,14 @@ def bracketed_newton(
     lower: FloatArray,
     upper: FloatArray,
     *,
+    initial: FloatArray | None = None,
     tol: float = 1e-15,
     max_iter: int = 200,
     what: str = "root",
 ) -> FloatArray:
     """Solve ``g(u) = 0`` elementwise for ``u`` in ``[lower, upper]``, where ``g`` changes sign.
 
-    ``residual(u)`` returns ``(g, dg/du)``.  Newton steps that leave the current bracket are
+    ``residual(u)`` returns ``(g, dg/du)``; ``initial`` is an optional first guess inside the bracket.  Newton steps that leave the current bracket are
     replaced by bisection, so the iteration always converges; it stops when the step is below
     ``tol * max(1, |u|)``, or ``g`` is exactly zero.
 
@@ -40,7 +41,7 @@ def bracketed_newton(
     g_hi, _ = residual(hi)
     if np.any(np.sign(g_lo) * np.sign(g_hi) > 0):
         raise SolverError(f"{what}: the bracket does not enclose a solution")
-    u = np.where(np.abs(g_lo) < np.abs(g_hi), lo, hi)
+    u = np.where(np.abs(g_lo) < np.abs(g_hi), lo, hi) if initial is None else np.clip(initial, np.minimum(lo, hi), np.maximum(lo, hi))
     for _ in range(max_iter):
         g, dg = residual(u)
         same_as_lo = np.sign(g) == np.sign(g_lo)

@@ -15,8 +15,6 @@ from scipy.integrate import IntegrationWarning, quad
 from scipy.optimize import brentq
 
 _OPTS = dict(epsabs=1e-13, epsrel=1e-12, limit=200)
-# quad warns when it cannot prove the requested tolerance; the benchmark checks the error itself.
-warnings.filterwarnings("ignore", category=IntegrationWarning)
 
 
 def cell(n: int, omega: float, q: float) -> dict:
@@ -42,6 +40,13 @@ def cell(n: int, omega: float, q: float) -> dict:
 def curve(n: int, omega: float, spacings: np.ndarray) -> dict[str, np.ndarray]:
     """Relaxed cells at prescribed spacings: brentq on log q for each spacing."""
     out = {key: [] for key in ("spacing", "energy", "contact_length", "height")}
+    with warnings.catch_warnings():
+        # quad warns when it cannot prove the requested tolerance; the benchmark checks the error itself
+        warnings.simplefilter("ignore", IntegrationWarning)
+        return _curve(n, omega, spacings, out)
+
+
+def _curve(n, omega, spacings, out):
     for r in spacings:
         u = brentq(lambda u: cell(n, omega, math.exp(u))["spacing"] - r, -40.0, 40.0, xtol=1e-15, rtol=1e-15)
         for key, value in cell(n, omega, math.exp(u)).items():

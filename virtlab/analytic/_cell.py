@@ -122,17 +122,13 @@ def states(lattice: Lattice | str, adhesion: float, shape_parameter) -> Analytic
     m = ig.stiffness_integral(q, k)
     root_q = np.sqrt(q)
 
-    s0 = 2.0 * k * i0 / root_w
-    x0 = 2.0 * k * (i0 - 2.0 * k * k * i2) / root_w
+    s0, x0, contact, spacing, d_spacing = _spacing(g, root_w, q, i0, i2, m)
     y0 = 4.0 * k * k / (root_w * (1.0 + root_q))
-    contact = 2.0 * (g.phi0 - s0)
     cot0 = g.cos0 / g.sin0
-    spacing = 2.0 * x0 / g.sin0 + contact * cot0
     height = 2.0 * x0 * cot0 + contact / g.sin0 + 2.0 * y0
     bending = q * i0 + (1.0 - q) * i2
     energy = 2.0 * g.n * k * root_w * bending - g.n * adhesion * (g.phi0 - s0)
     force = 0.5 * g.n * adhesion * (1.0 - q) * g.c / k
-    d_spacing = -4.0 * k**3 * m / (root_w * g.sin0)
     stiffness = 0.5 * g.n * adhesion * g.c / k / (-d_spacing)
 
     di2 = di0 + 0.5 * m
@@ -157,6 +153,17 @@ def states(lattice: Lattice | str, adhesion: float, shape_parameter) -> Analytic
         contact_point_y=y0,
         line_tension=0.5 * adhesion * q + lam,
     )
+
+
+def _spacing(g: _Geometry, root_w: float, q, i0, i2, m):
+    """s0, x0, B, R (Eqs. 23, 26-28) and the exact dR/dq = -4 k^3 M / (sqrt(w) sin phi0)."""
+    k = g.k
+    s0 = 2.0 * k * i0 / root_w
+    x0 = 2.0 * k * (i0 - 2.0 * k * k * i2) / root_w
+    contact = 2.0 * (g.phi0 - s0)
+    spacing = 2.0 * x0 / g.sin0 + contact * (g.cos0 / g.sin0)
+    d_spacing = -4.0 * k**3 * m / (root_w * g.sin0)
+    return s0, x0, contact, spacing, d_spacing
 
 
 def equilibrium(lattice: Lattice | str, adhesion: float) -> AnalyticStates:
@@ -225,27 +232,30 @@ def states_at_spacing(lattice: Lattice | str, adhesion: float, spacing) -> Analy
             "(below: no free arc is left; above: the contacts have failed)"
         )
     r_target = np.minimum(r_target, r_fail)
+    g = _Geometry.of(lattice)
+    root_w = math.sqrt(adhesion)
+
+    def spacing_of(u):
+        q = np.exp(u)
+        _, _, _, r, dr_dq = _spacing(g, root_w, q, ig.first_kind(q, g.k), ig.second_moment(q, g.k), ig.stiffness_integral(q, g.k))
+        return r, q * dr_dq
+
+    # R(u) decreases monotonically in u = log q: tabulate it once, start Newton from the table.
+    u_fail = math.log(q_m)
+    u_top = 4.0
+    while spacing_of(np.array([u_top]))[0][0] >= r_target.min() and u_top < 700.0:
+        u_top *= 2.0
+    grid = np.linspace(u_fail, u_top, 65)
+    r_grid = spacing_of(grid)[0]
+    guess = np.interp(-r_target, -r_grid, grid)
 
     def residual(u):
-        st = states(lattice, adhesion, np.exp(u))
-        return st.spacing - r_target, _d_spacing_du(st)
+        r, slope = spacing_of(u)
+        return r - r_target, slope
 
-    upper = np.full_like(r_target, 4.0)
-    for _ in range(60):  # grow the compression bracket until R(upper) < target
-        too_high = states(lattice, adhesion, np.exp(upper)).spacing >= r_target
-        if not np.any(too_high):
-            break
-        upper = np.where(too_high, 2.0 * upper, upper)
-    lower = np.full_like(r_target, math.log(q_m))
-    u = bracketed_newton(residual, lower, upper, tol=1e-15, what="spacing -> shape")
+    u = bracketed_newton(residual, np.full_like(r_target, u_fail), np.full_like(r_target, u_top),
+                         initial=guess, tol=1e-15, what="spacing -> shape")
     return states(lattice, adhesion, np.exp(u))
-
-
-def _d_spacing_du(st: AnalyticStates) -> FloatArray:
-    """dR/du with u = log q, from dF/dR = -(n w/2) cot(phi0/2) dq/dR."""
-    g = _Geometry.of(st.lattice)
-    dq_dr = -st.stiffness / (0.5 * g.n * st.adhesion * g.c / g.k)
-    return st.shape_parameter / dq_dr
 
 
 def outline(lattice: Lattice | str, adhesion: float, shape_parameter: float, points_per_arc: int = 64) -> FloatArray:
