@@ -6,7 +6,7 @@ The data flow::
                -> StudyStore (SQLite, one transaction per point) -> results table
                -> write_study_report (markdown, figures)
 
-    protocol + measured CSV -> fit_measurements -> Fit (parameters, uncertainties, tables)
+    protocol + measured CSV -> read_measurements -> fit_measurements -> Fit (parameters, uncertainties, tables)
                             -> write_comparison_report
 
 Quick start::
@@ -16,12 +16,22 @@ Quick start::
     sweep.results           # pandas DataFrame, one row per point (and omega)
 """
 
+from ._compare import Fit, Measurements, compare_files, fit_measurements, load_protocol_with_units, read_measurements, synthesize_curve
+from ._compare_report import write_comparison_report
 from ._report import write_study_report
 from ._store import PointOutcome, StudyStore
 from ._study import Point, Study, expand_values, load_study, point_key
 from ._sweep import SweepResult, export_tables, run_point, run_study
 
 __all__ = [
+    "Fit",
+    "Measurements",
+    "compare_files",
+    "fit_measurements",
+    "load_protocol_with_units",
+    "read_measurements",
+    "synthesize_curve",
+    "write_comparison_report",
     "Point",
     "PointOutcome",
     "Study",

@@ -1,0 +1,514 @@
+"""Comparison with measured data: fit omega and the rigidity of a protocol's cells to a CSV.
+
+The model of a protocol (lattice, solver) with a ``units:`` block predicts, for an adhesion
+potential ``omega`` and a bending rigidity, every measured quantity in physical units:
+
+* a load curve: force per cell (chain) or pressure (lattices) at measured strains;
+* the failure strain of a curve (rows marked ``failure``);
+* tabulated moduli and failure (one row per sample): Young's or bulk modulus, failure strain,
+  failure force or pressure.
+
+Every dimensionless prediction is multiplied by its SI scale (:mod:`virtlab.units`), which is
+proportional to the rigidity; the shape of the curve and the failure strain fix ``omega``.
+The fit is :func:`scipy.optimize.least_squares` on residuals weighted by the measurement
+errors; the covariance is ``(J^T J)^-1`` at the optimum (J the Jacobian of the weighted
+residuals), scaled by the reduced chi-square when the file gives no errors.
+
+CSV format (see ``docs/studies.md``): ``#`` lines are comments (kept in the report, for the
+data's origin); column names carry their unit in brackets, parsed by pint::
+
+    sample,strain,force [nN],force_error [nN],failure
+    A,0.00,0.000,0.05,false
+    ...
+    A,1.73,4.790,0.05,true
+
+or, for tabulated properties::
+
+    sample,youngs_modulus [Pa],youngs_modulus_error [Pa],failure_strain,failure_strain_error
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pint
+from scipy.optimize import least_squares
+
+from .. import measure
+from ..errors import InputError, SolverError
+from ..protocols import LoadSchedule, Protocol
+from ..protocols import _schema
+from ..run import choose_solver
+from ..scene import Scene
+from ..units import UNITS, UnitSystem, resolve_omega, unit_system
+
+_HEADER = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\[(.+)\])?\s*$")
+CURVE_STRAINS = ("strain", "area_strain")
+CURVE_RESPONSES = ("force", "pressure")
+TABLE_QUANTITIES = ("youngs_modulus", "bulk_modulus", "failure_strain", "failure_area_strain", "failure_force", "failure_pressure")
+_SCALE_OF = {"force": "force", "pressure": "pressure", "youngs_modulus": "pressure", "bulk_modulus": "pressure",
+             "failure_force": "force", "failure_pressure": "pressure", "failure_strain": None, "failure_area_strain": None}
+DEFAULT_FAILURE_STRAIN_ERROR = 0.02
+"""Relative error of a failure strain when the file gives none (stated in the report)."""
+
+
+# -- reading ----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Measurements:
+    """Measured data in SI units, one kind per file.
+
+    Attributes
+    ----------
+    kind : {"curve", "table"}
+    table : DataFrame
+        ``sample``, then SI columns named by quantity (``strain``, ``force``, ``force_error``,
+        ``failure`` ... or the tabulated quantities and their ``_error``).
+    units : dict
+        The SI unit of each quantity column (``N``, ``Pa`` or ``N/m``; ``""`` for strains).
+    notes : tuple of str
+        The file's ``#`` comment lines (its stated origin).
+    source : str
+    """
+
+    kind: str
+    table: pd.DataFrame
+    units: dict[str, str]
+    notes: tuple[str, ...]
+    source: str
+
+    @property
+    def samples(self) -> list[str]:
+        return list(dict.fromkeys(self.table["sample"]))
+
+
+def _si_unit(quantity: str, form: str) -> str | None:
+    kind = _SCALE_OF.get(quantity.removesuffix("_error"), None)
+    if quantity.removesuffix("_error") in CURVE_STRAINS:
+        return None
+    if kind == "force":
+        return "N"
+    if kind == "pressure":
+        return "Pa" if form == "slab" else "N/m"
+    return None
+
+
+def read_measurements(path: str | Path, system: UnitSystem) -> Measurements:
+    """Read a measured-data CSV and convert every column to SI (pint), checking dimensions.
+
+    Raises
+    ------
+    InputError
+        naming the column at fault: an unknown column, a unit of the wrong dimension (a
+        pressure in Pa needs the slab form of the units block, N/m the line form), a missing
+        response, a value that is not a number.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except (FileNotFoundError, IsADirectoryError):
+        raise InputError(str(path), "no such data file") from None
+    notes = tuple(line.lstrip("#").strip() for line in text.splitlines() if line.startswith("#"))
+    from io import StringIO
+
+    try:
+        raw = pd.read_csv(StringIO(text), comment="#", skipinitialspace=True)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise InputError(str(path), f"not a CSV table: {exc}") from None
+    columns, units = {}, {}
+    for header in raw.columns:
+        match = _HEADER.match(str(header))
+        if not match:
+            raise InputError(f"{path.name}: {header}", "column names are a quantity and an optional [unit], e.g. 'force [nN]'")
+        name, unit = match.group(1), match.group(2)
+        known = {"sample", "failure", *CURVE_STRAINS, *(f"{q}_error" for q in CURVE_STRAINS), *CURVE_RESPONSES,
+                 *(f"{q}_error" for q in CURVE_RESPONSES), *TABLE_QUANTITIES, *(f"{q}_error" for q in TABLE_QUANTITIES)}
+        if name not in known:
+            raise InputError(f"{path.name}: {header}", f"unknown column; allowed: {', '.join(sorted(known))}")
+        values = raw[header]
+        if name == "sample":
+            columns[name] = values.astype(str)
+            continue
+        if name == "failure":
+            columns[name] = values.astype(str).str.strip().str.lower().isin(("true", "1", "yes"))
+            continue
+        numbers = pd.to_numeric(values, errors="coerce")
+        if numbers.isna().any() and values.notna().any():
+            bad = values[numbers.isna() & values.notna()]
+            if len(bad):
+                raise InputError(f"{path.name}: {header}", f"{bad.iloc[0]!r} is not a number")
+        target = _si_unit(name, system.form)
+        if target is None:
+            if unit not in (None, "", "1"):
+                raise InputError(f"{path.name}: {header}", "a strain is dimensionless; write no unit")
+            factor = 1.0
+        else:
+            if not unit:
+                raise InputError(f"{path.name}: {header}", f"needs a unit in brackets, e.g. '{name} [{target}]'")
+            try:
+                factor = float(UNITS.Quantity(1.0, unit).to(target).magnitude)
+            except pint.errors.DimensionalityError:
+                hint = ("a pressure or modulus in Pa needs the slab form of the units block (bending_rigidity in J, slab_depth); "
+                        "in the line form (J*m) pressures are forces per length, N/m") if target in ("Pa", "N/m") else ""
+                raise InputError(f"{path.name}: {header}", f"[{unit}] is not a unit of {target}. {hint}".strip()) from None
+            except (pint.errors.PintError, AttributeError, ValueError, TypeError):
+                raise InputError(f"{path.name}: {header}", f"cannot read the unit [{unit}]") from None
+        columns[name] = numbers.astype(float) * factor
+        units[name] = target or ""
+    table = pd.DataFrame(columns)
+    if "sample" not in table:
+        table.insert(0, "sample", "sample")
+    strains = [c for c in CURVE_STRAINS if c in table]
+    responses = [c for c in CURVE_RESPONSES if c in table]
+    tabulated = [c for c in TABLE_QUANTITIES if c in table]
+    if strains or responses:
+        if len(strains) != 1 or len(responses) != 1 or tabulated:
+            raise InputError(path.name, "a curve file has one strain column (strain or area_strain) and one response "
+                             "(force or pressure), and no tabulated properties")
+        kind = "curve"
+        if table[[strains[0], responses[0]]].isna().any().any():
+            raise InputError(f"{path.name}: {responses[0]}", "a curve row needs both a strain and a response")
+    elif tabulated:
+        kind = "table"
+    else:
+        raise InputError(path.name, "no data columns; give strain + force/pressure, or tabulated moduli and failure")
+    for column in table.columns:
+        if column.endswith("_error") and (table[column].dropna() <= 0).any():
+            raise InputError(f"{path.name}: {column}", "errors must be > 0")
+    return Measurements(kind, table, units, notes, str(path))
+
+
+# -- the model ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Observation:
+    """One measured number and how the model predicts it."""
+
+    quantity: str  # force | pressure | failure_strain | youngs_modulus | ...
+    strain: float | None  # for curve points
+    value: float  # SI
+    error: float | None  # SI, None if the file gives none
+
+
+class _Model:
+    """Predictions of one protocol's cells at (omega, rigidity ratio), in SI."""
+
+    def __init__(self, protocol: Protocol, system: UnitSystem, strain_measure: str):
+        self.protocol = protocol
+        self.system = system
+        self.solver = choose_solver(protocol)
+        self.schedule = LoadSchedule(strain_measure, 0.0, 0.0, 1)
+        self.scales = {kind: float(q.magnitude) for kind, q in system.scales.items()}
+
+    def dimensionless(self, omega: float, observations: list[_Observation]) -> np.ndarray:
+        """The dimensionless model value of each observation (curve points past failure: the failure state)."""
+        scene = Scene(self.protocol.lattice, float(omega), self.protocol.reduced_volume)
+        equilibrium, failure = self.solver.equilibrium(scene), self.solver.failure(scene)
+        summary = measure.summarize(scene.lattice, omega, equilibrium, failure)
+        r0, r_fail = float(equilibrium.spacing[0]), float(failure.spacing[0])
+        out = np.empty(len(observations))
+        curve_index = [i for i, o in enumerate(observations) if o.strain is not None]
+        if curve_index:
+            limit = self.solver.compressed_limit(scene)
+            spacings = np.array([self.schedule.to_spacing(observations[i].strain, r0, r_fail) for i in curve_index])
+            spacings = np.clip(spacings, limit * (1 + 1e-9), r_fail)  # the model ends at failure and at full contact
+            states = self.solver.relax(scene, spacings)
+            response = states.force if self.protocol.response == "force" else measure.pressure(scene.lattice, states.force, r0)
+            out[curve_index] = response
+        row = summary.row()
+        for i, o in enumerate(observations):
+            if o.strain is None:
+                value = row[o.quantity]
+                if value is None:
+                    raise InputError(o.quantity, f"the {scene.lattice.name} lattice has no {o.quantity}; "
+                                     "Young's modulus and failure force belong to the chain, bulk modulus and failure pressure to the lattices")
+                out[i] = value
+        return out
+
+    def predict(self, omega: float, rigidity_ratio: float, observations: list[_Observation]) -> np.ndarray:
+        scale = np.array([1.0 if _SCALE_OF[o.quantity] is None else self.scales[_SCALE_OF[o.quantity]] * rigidity_ratio
+                          for o in observations])
+        return self.dimensionless(omega, observations) * scale
+
+
+def _observations(data: Measurements, sample: str) -> list[_Observation]:
+    rows = data.table[data.table["sample"] == sample]
+    obs: list[_Observation] = []
+    if data.kind == "curve":
+        strain = next(c for c in CURVE_STRAINS if c in rows)
+        response = next(c for c in CURVE_RESPONSES if c in rows)
+        errors = rows.get(f"{response}_error")
+        for i, (_, row) in enumerate(rows.iterrows()):
+            err = None if errors is None or pd.isna(errors.iloc[i]) else float(errors.iloc[i])
+            obs.append(_Observation(response, float(row[strain]), float(row[response]), err))
+        if "failure" in rows and rows["failure"].any():
+            failed = rows[rows["failure"]]
+            if len(failed) > 1:
+                raise InputError(f"{Path(data.source).name}: failure", f"sample {sample!r} marks {len(failed)} rows; mark only the rupture point")
+            quantity = "failure_strain" if strain == "strain" else "failure_area_strain"
+            value = float(failed[strain].iloc[0])
+            err_col = f"{strain}_error"
+            err = float(failed[err_col].iloc[0]) if err_col in failed and not pd.isna(failed[err_col].iloc[0]) else None
+            obs.append(_Observation(quantity, None, value, err if err is not None else DEFAULT_FAILURE_STRAIN_ERROR * abs(value)))
+    else:
+        for quantity in TABLE_QUANTITIES:
+            if quantity not in rows:
+                continue
+            for _, row in rows.iterrows():
+                if pd.isna(row[quantity]):
+                    continue
+                err = row.get(f"{quantity}_error")
+                err = None if err is None or pd.isna(err) else float(err)
+                if err is None and quantity in ("failure_strain", "failure_area_strain"):
+                    err = DEFAULT_FAILURE_STRAIN_ERROR * abs(float(row[quantity]))
+                obs.append(_Observation(quantity, None, float(row[quantity]), err))
+    return obs
+
+
+# -- the fit -----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Fit:
+    """A fit of a protocol's model to measured data.
+
+    Attributes
+    ----------
+    parameters : DataFrame
+        One row per sample and parameter: ``sample, parameter, value, uncertainty, unit``;
+        parameters ``omega`` and ``bending_rigidity`` (fitted), ``adhesion_energy`` (derived,
+        ``omega * rigidity / R_cell^2``), plus ``chi2`` and ``dof``.
+    comparison : DataFrame
+        Measured against predicted: ``sample, quantity, strain, measured, error, predicted,
+        residual, normalised_residual, unit``.
+    model_curves : DataFrame
+        Dense model curves at the fitted parameters, for overlays (curve data only).
+    system : UnitSystem
+    measurements : Measurements
+    notes : tuple of str
+        How the uncertainties were obtained, defaults that were used.
+    """
+
+    parameters: pd.DataFrame
+    comparison: pd.DataFrame
+    model_curves: pd.DataFrame
+    system: UnitSystem
+    measurements: Measurements
+    protocol: Protocol
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    def value(self, parameter: str, sample: str | None = None) -> tuple[float, float]:
+        """``(value, uncertainty)`` of a fitted parameter (of the first sample by default)."""
+        rows = self.parameters[self.parameters["parameter"] == parameter]
+        if sample is not None:
+            rows = rows[rows["sample"] == sample]
+        return float(rows["value"].iloc[0]), float(rows["uncertainty"].iloc[0])
+
+
+def _fit_sample(model: _Model, obs: list[_Observation], omega_guess: float) -> dict[str, Any]:
+    values = np.array([o.value for o in obs])
+    weighted = all(o.error is not None for o in obs)
+    if weighted:
+        sigma = np.array([o.error for o in obs])
+    else:  # unit weights in each quantity's own scale: relative to its largest measured magnitude
+        sigma = np.array([o.error if o.error is not None else max(np.max(np.abs([p.value for p in obs if p.quantity == o.quantity])), 1e-300)
+                          for o in obs])
+    scaled = [o for o in obs if _SCALE_OF[o.quantity] is not None]
+    if not scaled:
+        raise InputError("data", "nothing in the data sets the force scale; give a force, pressure or modulus")
+
+    def best_ratio(omega: float) -> float:
+        """The rigidity ratio minimising the weighted residual at fixed omega (linear in the ratio)."""
+        unit = model.predict(omega, 1.0, obs)
+        mask = np.array([_SCALE_OF[o.quantity] is not None for o in obs])
+        a, b = unit[mask] / sigma[mask], values[mask] / sigma[mask]
+        return max(float(a @ b / (a @ a)), 1e-12)
+
+    def residuals(theta: np.ndarray) -> np.ndarray:
+        omega, ratio = 1.0 + math.exp(theta[0]), math.exp(theta[1])
+        return (model.predict(omega, ratio, obs) - values) / sigma
+
+    # a coarse scan over omega (with the best ratio at each) keeps the local fit out of wrong minima
+    grid = sorted({*np.geomspace(1.02, 200.0, 30), float(omega_guess)})
+    costs = []
+    for omega in grid:
+        ratio = best_ratio(omega)
+        costs.append(float(np.sum(residuals(np.array([math.log(omega - 1.0), math.log(ratio)])) ** 2)))
+    omega0 = grid[int(np.argmin(costs))]
+    theta0 = np.array([math.log(omega0 - 1.0), math.log(best_ratio(omega0))])
+    solution = least_squares(residuals, theta0, method="lm", x_scale="jac", jac="3-point", xtol=1e-12, ftol=1e-12)
+    theta = solution.x
+    jac = solution.jac
+    dof = len(obs) - 2
+    chi2 = float(np.sum(solution.fun**2))
+    try:
+        cov_theta = np.linalg.inv(jac.T @ jac)
+    except np.linalg.LinAlgError:
+        cov_theta = np.full((2, 2), np.nan)
+    if not weighted:
+        cov_theta = cov_theta * (chi2 / dof if dof > 0 else np.nan)
+    omega, ratio = 1.0 + math.exp(theta[0]), math.exp(theta[1])
+    gradient = np.diag([omega - 1.0, ratio])  # d(omega, ratio)/d(theta)
+    cov = gradient @ cov_theta @ gradient.T
+    return {"omega": omega, "ratio": ratio, "cov": cov, "chi2": chi2, "dof": dof, "weighted": weighted,
+            "sigma": sigma, "success": bool(solution.success)}
+
+
+def fit_measurements(protocol: Protocol, data: Measurements) -> Fit:
+    """Fit ``omega`` and the bending rigidity of ``protocol``'s cells to measured data, per sample.
+
+    Parameters
+    ----------
+    protocol : Protocol
+        Gives the lattice, the solver and the ``units:`` block (cell size, form, and the
+        nominal bending rigidity, used only as the unit of the fitted one).  Its first omega
+        is a starting guess.
+    data : Measurements
+        From :func:`read_measurements`.
+
+    Returns
+    -------
+    Fit
+    """
+    if protocol.units is None:
+        raise InputError("units", "comparison with measured data needs a units: block (cell_radius, bending_rigidity, ...)")
+    system = unit_system(protocol.units)
+    strain_measure = next((c for c in CURVE_STRAINS if c in data.table), "strain")
+    if data.kind == "curve":
+        expected = "strain" if protocol.response == "force" else "area_strain"
+        response = "force" if protocol.response == "force" else "pressure"
+        if strain_measure != expected or response not in data.table:
+            raise InputError(Path(data.source).name, f"the {protocol.lattice.name} lattice is loaded by {response} against "
+                             f"{expected}; the file has {strain_measure} and {', '.join(c for c in CURVE_RESPONSES if c in data.table)}")
+    model = _Model(protocol, system, strain_measure)
+    nominal = system.line_rigidity if system.form == "line" else system.bending_rigidity
+    rigidity_unit = "J*m" if system.form == "line" else "J"
+    nominal_value = float(nominal.to(rigidity_unit).magnitude)
+    adhesion_unit = "J/m^2" if system.form == "slab" else "J/m"
+    radius = float(system.cell_radius.to("m").magnitude)
+    param_rows, comparison_rows, curve_rows = [], [], []
+    notes = []
+    for sample in data.samples:
+        obs = _observations(data, sample)
+        if len(obs) < 2:
+            raise InputError(f"sample {sample}", "needs at least two measured numbers to fit omega and the rigidity")
+        try:
+            result = _fit_sample(model, obs, protocol.omega[0])
+        except SolverError as exc:
+            raise SolverError(f"sample {sample}: {exc}") from None
+        omega, ratio, cov = result["omega"], result["ratio"], result["cov"]
+        rigidity = ratio * nominal_value
+        var_omega, var_ratio, cov_or = cov[0, 0], cov[1, 1], cov[0, 1]
+        # adhesion energy w = omega * rigidity / R^2: first-order propagation with the covariance
+        adhesion = omega * rigidity / radius**2
+        var_adhesion = (rigidity / radius**2) ** 2 * var_omega + (omega * nominal_value / radius**2) ** 2 * var_ratio \
+            + 2 * (rigidity / radius**2) * (omega * nominal_value / radius**2) * cov_or
+        for name, value, variance, unit in (
+            ("omega", omega, var_omega, ""),
+            ("bending_rigidity", rigidity, var_ratio * nominal_value**2, rigidity_unit),
+            ("adhesion_energy", adhesion, var_adhesion, adhesion_unit),
+        ):
+            param_rows.append({"sample": sample, "parameter": name, "value": value,
+                               "uncertainty": math.sqrt(variance) if variance >= 0 else math.nan, "unit": unit})
+        param_rows.append({"sample": sample, "parameter": "chi2", "value": result["chi2"], "uncertainty": math.nan, "unit": ""})
+        param_rows.append({"sample": sample, "parameter": "dof", "value": float(result["dof"]), "uncertainty": math.nan, "unit": ""})
+        predicted = model.predict(omega, ratio, obs)
+        for o, p, s in zip(obs, predicted, result["sigma"]):
+            comparison_rows.append({"sample": sample, "quantity": o.quantity, "strain": o.strain, "measured": o.value,
+                                    "error": o.error, "predicted": float(p), "residual": o.value - float(p),
+                                    "normalised_residual": (o.value - float(p)) / s,
+                                    "unit": data.units.get(o.quantity, "") if o.quantity in data.units else ""})
+        if data.kind == "curve":
+            curve_rows.append(_dense_curve(model, sample, omega, ratio, obs))
+        if not result["weighted"]:
+            notes.append(f"sample {sample}: no errors in the file; uncertainties are scaled by the reduced chi-square "
+                         f"({result['chi2']:.3g}/{result['dof']})")
+        if not result["success"]:
+            notes.append(f"sample {sample}: the least-squares fit did not report convergence")
+    strain_columns = ("strain", "area_strain") if data.kind == "curve" else ("failure_strain", "failure_area_strain")
+    uses_default = any(c in data.table and f"{c}_error" not in data.table for c in strain_columns) and (
+        data.kind == "table" or ("failure" in data.table and data.table["failure"].any()))
+    if uses_default:
+        notes.append(f"failure strains without an error are given a relative error of {DEFAULT_FAILURE_STRAIN_ERROR:g}")
+    parameters = pd.DataFrame(param_rows, columns=["sample", "parameter", "value", "uncertainty", "unit"])
+    comparison = pd.DataFrame(comparison_rows, columns=["sample", "quantity", "strain", "measured", "error", "predicted",
+                                                        "residual", "normalised_residual", "unit"])
+    model_curves = pd.concat(curve_rows, ignore_index=True) if curve_rows else pd.DataFrame()
+    return Fit(parameters, comparison, model_curves, system, data, protocol, tuple(notes))
+
+
+def _dense_curve(model: _Model, sample: str, omega: float, ratio: float, obs: list[_Observation]) -> pd.DataFrame:
+    strains = [o.strain for o in obs if o.strain is not None]
+    scene = Scene(model.protocol.lattice, omega, model.protocol.reduced_volume)
+    r0 = float(model.solver.equilibrium(scene).spacing[0])
+    r_fail = float(model.solver.failure(scene).spacing[0])
+    fail_strain = model.schedule.from_spacing(r_fail, r0)
+    top = min(max(max(strains), fail_strain), fail_strain)
+    grid = np.linspace(min(strains), top, 120)
+    dense = [_Observation(obs[0].quantity, float(x), 0.0, None) for x in grid]
+    return pd.DataFrame({"sample": sample, "strain": grid, "predicted": model.predict(omega, ratio, dense)})
+
+
+# -- synthetic data ---------------------------------------------------------------------------
+def synthesize_curve(protocol: Protocol, omega: float, strains, noise: float, *, rigidity_ratio: float = 1.0,
+                     seed: int = 0, sample: str = "synthetic", unit: str | None = None) -> pd.DataFrame:
+    """A load curve of the protocol's model with Gaussian noise, in the CSV format (SI columns).
+
+    The response at each strain is the model's (``omega``, rigidity ``rigidity_ratio`` times
+    the units block's) plus noise of standard deviation ``noise`` times the largest response;
+    the last strain is the model's failure strain, marked ``failure``.  ``strains`` are the
+    earlier strains (below failure).
+    """
+    system = unit_system(protocol.units)
+    measure_name = "strain" if protocol.response == "force" else "area_strain"
+    response = protocol.response
+    model = _Model(protocol, system, measure_name)
+    scene = Scene(protocol.lattice, omega, protocol.reduced_volume)
+    r0 = float(model.solver.equilibrium(scene).spacing[0])
+    fail_strain = model.schedule.from_spacing(float(model.solver.failure(scene).spacing[0]), r0)
+    xs = [float(x) for x in strains if x < fail_strain] + [fail_strain]
+    obs = [_Observation(response, x, 0.0, None) for x in xs]
+    clean = model.predict(omega, rigidity_ratio, obs)
+    sigma = noise * float(np.max(np.abs(clean)))
+    rng = np.random.default_rng(seed)
+    noisy = clean + rng.normal(0.0, sigma, size=clean.size)
+    si = "N" if response == "force" else ("Pa" if system.form == "slab" else "N/m")
+    unit = unit or si
+    factor = float(UNITS.Quantity(1.0, si).to(unit).magnitude)
+    return pd.DataFrame({
+        "sample": sample,
+        measure_name: xs,
+        f"{response} [{unit}]": noisy * factor,
+        f"{response}_error [{unit}]": np.full(len(xs), sigma * factor),
+        "failure": [False] * (len(xs) - 1) + [True],
+    })
+
+
+# -- files -------------------------------------------------------------------------------------
+def load_protocol_with_units(path: str | Path, overrides=()) -> Protocol:
+    """Read a protocol file whose omega may come from ``units.adhesion_energy`` (see :func:`virtlab.units.resolve_omega`)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except (FileNotFoundError, IsADirectoryError):
+        raise InputError(str(path), "no such protocol file") from None
+    data = _schema.apply_overrides(_schema.read_yaml_text(text, str(path)), list(overrides))
+    data = resolve_omega(data)
+    if data.get("omega") is None:
+        data["omega"] = 2.0  # only a starting guess for the fit
+    return Protocol.from_dict(data)
+
+
+def compare_files(protocol_path: str | Path, data_path: str | Path, out_dir: str | Path, overrides=()) -> Fit:
+    """Read a protocol and a data CSV, fit, and write the comparison report into ``out_dir``."""
+    from ._compare_report import write_comparison_report
+
+    protocol = load_protocol_with_units(protocol_path, overrides)
+    if protocol.units is None:
+        raise InputError("units", f"{protocol_path} has no units: block; measured data need the cell size and rigidity")
+    data = read_measurements(data_path, unit_system(protocol.units))
+    fit = fit_measurements(protocol, data)
+    write_comparison_report(fit, out_dir)
+    return fit
