@@ -63,7 +63,7 @@ def rounded_polygon_area(lattice: Lattice, spacing: float) -> float:
     if n == 2:
         return math.pi * radius**2 + contact * spacing
     apothem = 0.5 * spacing - radius
-    return n * contact * apothem + n * contact * radius + math.pi * radius**2
+    return 0.5 * n * contact * apothem + n * contact * radius + math.pi * radius**2
 
 
 def start_vector(cluster: Cluster, order: int, lattice: Lattice, adhesion: float, spacing: float, shape: str = "analytic") -> np.ndarray:

@@ -187,8 +187,9 @@ class KKTSystem:
             c, s = np.cos(theta), np.sin(theta)
             trig.append((c, s))
             # bending, m/(2 ell) theta K theta
-            kt = K @ theta
-            tkt = theta @ kt
+            rel = theta - theta[0]  # K annihilates constants; this keeps rounding at |dtheta|, not |theta|
+            kt = K @ rel
+            tkt = rel @ kt
             mem = piece.membranes
             energy += 0.5 * mem * tkt / ell
             grad[th] += mem * kt / ell
@@ -232,16 +233,15 @@ class KKTSystem:
             g[row] = sum(x[lay.ell(t.piece)] for t in cell) - 2.0 * np.pi
             for t in cell:
                 jac[row, lay.ell(t.piece)] += 1.0
-        # area of each cell
+        # area of each cell: traversals of one piece by one cell are merged (linear in the start point)
         if self.areas is not None:
-            for ci, cell in enumerate(cl.cells):
+            for ci in range(len(cl.cells)):
                 row = lay.area_start + ci
                 dp = lam[row]
                 value = 0.0
-                for t in cell:
-                    p = t.piece
+                for p, (count, point) in self._area_groups(x, ci, spacing).items():
                     c, s = trig[p]
-                    value += self._area_term(x, p, t, spacing, c, s, jac[row], hess, dp)
+                    value += self._area_term(x, p, count, point, c, s, jac[row], hess, dp)
                 g[row] = value - self.areas[ci]
         # gauge
         gs = lay.gauge_start
@@ -254,44 +254,71 @@ class KKTSystem:
         grad += jac.T @ lam
         return Evaluation(energy, grad, g, hess, jac)
 
-    def _area_term(self, x, p, trav, spacing, c, s, jac_row, hess, dp) -> float:
-        """Green's-formula area of one traversal; adds its gradient to ``jac_row`` and ``dp`` x Hessian."""
+    def _area_groups(self, x: np.ndarray, cell: int, spacing: float) -> dict:
+        """Per piece of a cell: ``a = sum sigma_t`` and ``B = sum sigma_t P_t`` over its traversals."""
+        groups: dict = {}
+        for t in self.cluster.cells[cell]:
+            sigma = -1.0 if t.reversed else 1.0
+            count, point = groups.get(t.piece, (0.0, np.zeros(2)))
+            groups[t.piece] = (count + sigma, point + sigma * self.point(x, t.piece, t.shift, spacing))
+        return groups
+
+    def _area_term(self, x, p, count, point, c, s, jac_row, hess, dp) -> float:
+        """Green's-formula area ``(ell/2) B x S + a (ell^2/2) s.M.c`` of the traversals of piece ``p``.
+
+        ``a = sum sigma_t`` and ``B = sum sigma_t P_t`` (``P_t = X_start + R shift_t``, so
+        ``dB/dX_start = a``).  Adds the gradient to ``jac_row`` and ``dp`` times the Hessian to ``hess``.
+        """
         lay, spec = self.layout, self.spec
         w, Mm = spec.weights, spec.area
         th, il = lay.theta(p), lay.ell(p)
         ell = x[il]
-        sigma = -1.0 if trav.reversed else 1.0
-        p0 = self.point(x, p, trav.shift, spacing)
         wc, ws = w * c, w * s
         S = np.array([wc.sum(), ws.sum()])
-        mc, ms = Mm @ c, Mm @ s
-        f = s @ mc
-        gf = c * mc + s * ms
-        value = sigma * (0.5 * ell * _cross(p0, S) + 0.5 * ell**2 * f)
-        d_theta = sigma * (0.5 * ell * (p0[0] * wc + p0[1] * ws) + 0.5 * ell**2 * gf)
-        d_ell = sigma * (0.5 * _cross(p0, S) + ell * f)
-        d_p0 = sigma * 0.5 * ell * np.array([S[1], -S[0]])
+        value = 0.5 * ell * _cross(point, S)
+        d_theta = 0.5 * ell * (point[0] * wc + point[1] * ws)
+        d_ell = 0.5 * _cross(point, S)
+        if count != 0.0:
+            mc, ms = Mm @ c, Mm @ s
+            f = s @ mc
+            gf = c * mc + s * ms
+            value += count * 0.5 * ell**2 * f
+            d_theta = d_theta + count * 0.5 * ell**2 * gf
+            d_ell += count * ell * f
         jac_row[th] += d_theta
         jac_row[il] += d_ell
         js = lay.junction(self.cluster.pieces[p].start)
-        jac_row[js] += d_p0
+        if count != 0.0:
+            jac_row[js] += count * 0.5 * ell * np.array([S[1], -S[0]])
         if dp != 0.0:
-            hf = np.diag(c * ms - s * mc) + Mm * (np.outer(s, c) - np.outer(c, s))
-            idx = np.arange(th.start, th.stop)
-            h_tt = sigma * (0.5 * ell**2 * hf)
-            h_tt[np.diag_indices_from(h_tt)] += sigma * 0.5 * ell * (-p0[0] * ws + p0[1] * wc)
+            h_tt = np.zeros((len(c), len(c)))
+            h_tl = 0.5 * (point[0] * wc + point[1] * ws)
+            h_ll = 0.0
+            if count != 0.0:
+                h_tt = (count * 0.5 * ell**2) * (Mm * (np.outer(s, c) - np.outer(c, s)))
+                h_tt[np.diag_indices_from(h_tt)] += count * 0.5 * ell**2 * (c * ms - s * mc)
+                h_tl = h_tl + count * ell * gf
+                h_ll = count * f
+                h_tp = count * 0.5 * ell * np.column_stack([wc, ws])
+                hess[th, js] += dp * h_tp
+                hess[js, th] += dp * h_tp.T
+                h_lp = count * 0.5 * np.array([S[1], -S[0]])
+                hess[il, js] += dp * h_lp
+                hess[js, il] += dp * h_lp
+            h_tt[np.diag_indices_from(h_tt)] += 0.5 * ell * (-point[0] * ws + point[1] * wc)
             hess[th, th] += dp * h_tt
-            h_tl = sigma * (0.5 * (p0[0] * wc + p0[1] * ws) + ell * gf)
             hess[th, il] += dp * h_tl
             hess[il, th] += dp * h_tl
-            hess[il, il] += dp * sigma * f
-            h_tp = sigma * 0.5 * ell * np.column_stack([wc, ws])
-            hess[th, js] += dp * h_tp
-            hess[js, th] += dp * h_tp.T
-            h_lp = sigma * 0.5 * np.array([S[1], -S[0]])
-            hess[il, js] += dp * h_lp
-            hess[js, il] += dp * h_lp
+            hess[il, il] += dp * h_ll
         return value
+
+    def metric(self, x: np.ndarray) -> np.ndarray:
+        """Diagonal L2 metric for eigenvalues: ``ell_p w_i`` on angles, 1 on lengths and positions."""
+        lay = self.layout
+        out = np.ones(lay.size)
+        for p in range(len(self.cluster.pieces)):
+            out[lay.theta(p)] = x[lay.ell(p)] * self.spec.weights
+        return out
 
     # ------------------------------------------------------------------------------------------
     def spacing_derivative(self, x: np.ndarray, lam: np.ndarray) -> tuple[float, np.ndarray]:
@@ -343,7 +370,7 @@ class KKTSystem:
 
     def cell_area(self, x: np.ndarray, cell: int, spacing: float) -> float:
         total = 0.0
-        for t in self.cluster.cells[cell]:
-            c, s = np.cos(x[self.layout.theta(t.piece)]), np.sin(x[self.layout.theta(t.piece)])
-            total += self._area_term(x, t.piece, t, spacing, c, s, np.zeros(self.layout.size), None, 0.0)
+        for p, (count, point) in self._area_groups(x, cell, spacing).items():
+            c, s = np.cos(x[self.layout.theta(p)]), np.sin(x[self.layout.theta(p)])
+            total += self._area_term(x, p, count, point, c, s, np.zeros(self.layout.size), None, 0.0)
         return total

@@ -69,14 +69,17 @@ def newton(system: KKTSystem, x: np.ndarray, lam: np.ndarray, spacing: float, *,
     for it in range(max_iter + 1):
         kkt = kkt_matrix(ev)
         factor = sla.lu_factor(kkt, check_finite=False)
-        if res <= tol:
-            return Converged(x, lam, ev, it, res, factor)
-        if it == max_iter:
-            break
-        step = -sla.lu_solve(factor, res_vec)
+        step = -sla.lu_solve(factor, res_vec, check_finite=False)
         if not np.all(np.isfinite(step)):
             raise SolverError("singular KKT matrix during Newton", residual=res)
         dx, dl = step[:n], step[n:]
+        step_size = float(np.max(np.abs(dx)))
+        # converged: residual below tol and the next correction negligible (quadratic convergence), or
+        # the correction at rounding level (the residual floor grows like N^3 eps |theta|)
+        if (res <= tol and step_size <= 1e-9) or (res <= 1e3 * tol and step_size <= 1e-13):
+            return Converged(x, lam, ev, it, res, factor)
+        if it == max_iter:
+            break
         alpha = 1.0
         d_ell = dx[ell_idx]
         shrinking = d_ell < 0
@@ -94,24 +97,30 @@ def newton(system: KKTSystem, x: np.ndarray, lam: np.ndarray, spacing: float, *,
                 break
             alpha *= 0.5
             if alpha < 1e-6:
+                if res <= 1e3 * tol and step_size <= 1e-9:  # at the rounding floor already
+                    return Converged(x, lam, ev, it, res, factor)
                 raise SolverError("Newton line search failed (no decrease of the KKT residual)", residual=res)
         x, lam, ev, res_vec = x_new, lam_new, ev_new, r_new
         res = float(np.max(np.abs(res_vec)))
     raise SolverError(f"Newton did not converge in {max_iter} iterations", residual=res)
 
 
-def constrained_min_eigenvalue(ev: Evaluation) -> float:
+def constrained_min_eigenvalue(ev: Evaluation, metric: np.ndarray) -> float:
     """Smallest eigenvalue of the Lagrangian's Hessian on the null space of the constraint Jacobian.
 
-    The null space comes from a complete QR of ``J^T``; the gauge constraints remove the
-    translations (and rotation), and the tangent-angle form has no tangential node motion.
+    Generalised problem ``Z^T H Z v = lambda Z^T G Z v`` with ``G = diag(metric)``: the L2 metric
+    ``ell_p w_i`` on the angles (so the eigenvalue converges with N instead of scaling like 1/N)
+    and 1 on lengths and positions.  The null space ``Z`` comes from a complete QR of ``J^T``; the
+    gauge rows remove translations (and rotation), and the tangent-angle form has no tangential
+    node motion (docs/discrete_solver.md).
     """
     jac = ev.jacobian
     m = jac.shape[0]
     q, _ = np.linalg.qr(jac.T, mode="complete")
     z = q[:, m:]
     reduced = z.T @ ev.hessian @ z
-    return float(sla.eigvalsh(0.5 * (reduced + reduced.T), subset_by_index=[0, 0])[0])
+    gram = z.T @ (metric[:, None] * z)
+    return float(sla.eigh(0.5 * (reduced + reduced.T), 0.5 * (gram + gram.T), subset_by_index=[0, 0], eigvals_only=True)[0])
 
 
 def constraint_rank_margin(ev: Evaluation) -> float:

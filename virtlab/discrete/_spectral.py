@@ -37,6 +37,7 @@ class Spectral:
     stiffness: FloatArray
     area: FloatArray
     differentiation: FloatArray
+    antiderivative: FloatArray  # nodal values -> Chebyshev coefficients (degree N + 1) of int_0^u
 
     def interpolation(self, u: FloatArray) -> FloatArray:
         """Matrix that evaluates the interpolant at the points ``u`` (barycentric, stable)."""
@@ -58,7 +59,7 @@ class Spectral:
     def cumulative_at(self, u: FloatArray) -> FloatArray:
         """Rows ``int_0^{u} l_j`` at arbitrary points (for positions between nodes)."""
         x = 2.0 * np.atleast_1d(np.asarray(u, dtype=float)) - 1.0
-        return _cumulative_rows(self.order, x)
+        return cheb.chebvander(x, self.order + 1) @ self.antiderivative
 
 
 def _vandermonde(n: int, x: FloatArray) -> FloatArray:
@@ -107,6 +108,12 @@ def spectral(order: int) -> Spectral:
         unit[j] = 1.0
         at_nodes[:, j] = 2.0 * cheb.chebval(nodes_x, cheb.chebder(unit))
     differentiation = at_nodes @ to_coef
-    for a in (nodes, weights, cumulative, stiffness, area, differentiation):
+    antiderivative = np.empty((n + 2, n + 1))
+    for j in range(n + 1):
+        unit = np.zeros(n + 1)
+        unit[j] = 1.0
+        antiderivative[:, j] = cheb.chebint(unit, lbnd=-1.0, scl=0.5)
+    antiderivative = antiderivative @ to_coef
+    for a in (nodes, weights, cumulative, stiffness, area, differentiation, antiderivative):
         a.setflags(write=False)
-    return Spectral(n, nodes, weights, cumulative, stiffness, area, differentiation)
+    return Spectral(n, nodes, weights, cumulative, stiffness, area, differentiation, antiderivative)

@@ -1,0 +1,534 @@
+"""The discrete-curve solver: spectral pieces, Newton on the KKT system, continuation in the spacing.
+
+See docs/discrete_solver.md for the formulation.  Per cell, kappa = 1, perimeter 2 pi.
+Sign convention (paper Eq. 2): ``Omega = E + gamma L + dp A``; ``gamma = -dE*/dL0`` and
+``dp = -dE*/dA0`` with ``A`` the enclosed area (counter-clockwise positive).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from functools import lru_cache
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .. import analytic
+from ..errors import SolverError
+from ..scene import Scene
+from ..solvers import CellStates
+from ..types import FloatArray
+from ._graph import Cluster, periodic_lattice
+from ._initial import rounded_polygon_area, start_vector
+from ._kkt import KKTSystem, Layout
+from ._threads import one_thread
+from ._newton import Converged, constrained_min_eigenvalue, constraint_rank_margin, initial_multipliers, newton
+
+DEFAULT_NODES = 33
+
+
+@dataclass(frozen=True)
+class DiscreteState:
+    """One relaxed state of the discrete model (per-cell quantities, kappa = 1, L = 2 pi).
+
+    Attributes
+    ----------
+    spacing, energy, force, stiffness : R, E, dE/dR (envelope theorem), d^2E/dR^2 (KKT sensitivity)
+    contact_lengths : length of each contact piece (one per contact of the period)
+    height, height_slope : extent of cell 0 along the cluster's height direction, and dH/dR
+    line_tension, pressure_difference : gamma_c and dp_c per cell (Omega = E + gamma L + dp A)
+    min_eigenvalue : smallest eigenvalue of the constrained Hessian (None if not computed)
+    residual, iterations : max-norm of the KKT residual and Newton iterations used
+    contact_straightness : largest distance of a contact node from its chord (paper Sec. IV.C check)
+    outlines : node positions of each cell's closed outline, in the period's frame
+    nodes_per_piece : N + 1 Lobatto points per piece
+    unknowns, multipliers, tangent : x, lambda and dz/dR, for warm starts
+    """
+
+    spacing: float
+    energy: float
+    force: float
+    stiffness: float
+    contact_lengths: FloatArray
+    height: float
+    height_slope: float
+    line_tension: FloatArray
+    pressure_difference: FloatArray
+    min_eigenvalue: float | None
+    residual: float
+    iterations: int
+    contact_straightness: float
+    outlines: tuple[FloatArray, ...]
+    nodes_per_piece: int
+    unknowns: FloatArray
+    multipliers: FloatArray
+    tangent: FloatArray
+
+    def __post_init__(self):
+        for name in ("energy", "force", "stiffness", "height", "height_slope"):
+            if not math.isfinite(getattr(self, name)):
+                raise SolverError(f"non-finite {name} in a discrete state at R = {self.spacing}")
+
+    @property
+    def contact_length(self) -> float:
+        return float(np.min(self.contact_lengths))
+
+
+class _Model:
+    """One scene at one resolution: the cluster graph, the KKT system and the state builders."""
+
+    def __init__(self, scene: Scene, order: int, tol: float, stability: bool, cells_per_period: int, initial_shape: str):
+        self.scene = scene
+        self.order = order
+        self.tol = tol
+        self.stability = stability
+        self.initial_shape = initial_shape
+        self.cluster: Cluster = periodic_lattice(scene.lattice, cells_per_period)
+        self.cells = len(self.cluster.cells)
+        self.system: KKTSystem | None = None
+
+    # -- building ---------------------------------------------------------------------------
+    def _system_for(self, x: np.ndarray, areas) -> KKTSystem:
+        offsets = KKTSystem.tangent_offsets_from(self.cluster, self.order, x)
+        pinned = x[Layout(self.cluster, self.order, False).junction(0)].copy()
+        return KKTSystem(self.cluster, self.order, self.scene.adhesion, areas, offsets, pinned)
+
+    def start(self, spacing: float) -> DiscreteState:
+        """A converged state at ``spacing`` from the analytic cell (or rounded polygon), then the area homotopy."""
+        sc = self.scene
+        lat = sc.lattice
+        r_start = spacing
+        if self.initial_shape == "analytic":
+            r_fail = float(analytic.failure(lat, sc.adhesion).spacing[0])
+            r_min = analytic.compressed_limit(lat)
+            r_eq = float(analytic.equilibrium(lat, sc.adhesion).spacing[0])
+            if sc.reduced_volume is not None and abs(spacing - r_eq) < 0.05 * (r_fail - r_eq):
+                # at R0 the dp = 0 cell is the rounded polygon, the largest area that fits: the length and
+                # area constraints are degenerate there, so change the area at a spacing in tension
+                r_start = r_eq + 0.1 * (r_fail - r_eq)
+            r_start = min(max(r_start, r_min + 1e-3 * (r_fail - r_min)), r_fail * (1 - 1e-3))
+        x0 = start_vector(self.cluster, self.order, lat, sc.adhesion, r_start, self.initial_shape)
+        system = self._system_for(x0, None)
+        self.system = system
+        conv = newton(system, x0, initial_multipliers(system, x0, r_start), r_start, tol=self.tol)
+        state = self.finish(conv, r_start)
+        if sc.reduced_volume is not None:
+            state = self._area_homotopy(state, math.pi * sc.reduced_volume)
+        if r_start != spacing:
+            state = self.advance(state, spacing)
+        return state
+
+    def _area_homotopy(self, state: DiscreteState, target: float) -> DiscreteState:
+        """Move the area of every cell from its dp = 0 value to ``target``, with predictor and step control."""
+        sys0 = self.system
+        x = state.unknowns
+        current = np.array([sys0.cell_area(x, c, state.spacing) for c in range(self.cells)])
+        self.system = sys0.with_areas(current)
+        lay_a = self.system.layout
+        # same multipliers, with dp = 0 inserted before the gauge rows
+        lam_full = np.zeros(lay_a.constraints)
+        lam_full[: lay_a.area_start] = state.multipliers[: lay_a.area_start]
+        lam_full[lay_a.gauge_start :] = state.multipliers[lay_a.area_start :]
+        conv = newton(self.system, x, lam_full, state.spacing, tol=self.tol)
+        t, h = 0.0, 1.0
+        start_area = current.copy()
+        while t < 1.0:
+            h = min(h, 1.0 - t)
+            areas = start_area + (t + h) * (target - start_area)
+            dz = conv.sensitivity(self.system.area_target_derivative()) * float(np.mean(target - start_area)) * h
+            try:
+                trial_sys = self.system.with_areas(areas)
+                n = trial_sys.layout.size
+                z = np.concatenate([conv.unknowns, conv.multipliers]) + dz
+                conv_new = newton(trial_sys, z[:n], z[n:], state.spacing, tol=self.tol, max_iter=25)
+            except SolverError:
+                h *= 0.5
+                if h < 1e-4:
+                    raise SolverError(
+                        f"area pi v = {target:.6g} not reached at R = {state.spacing:.6g} "
+                        f"(stalled at {float(np.mean(start_area + t * (target - start_area))):.6g}): "
+                        + self._feasibility_hint(state.spacing),
+                        state=state,
+                    ) from None
+                continue
+            self.system, conv, t = trial_sys, conv_new, t + h
+            h = min(1.0, 2.0 * h)
+        return self.finish(conv, state.spacing)
+
+    def _feasibility_hint(self, spacing: float) -> str:
+        v_max = rounded_polygon_area(self.scene.lattice, spacing) / math.pi
+        return (
+            f"between straight contacts a spacing R apart a curve of length 2 pi encloses at most pi v_max, "
+            f"v_max = {v_max:.6g} here; at that edge the length and area constraints are degenerate "
+            "and the pressure difference is undetermined"
+        )
+
+    def check_feasible(self, spacing: float) -> None:
+        v = self.scene.reduced_volume
+        if v is None:
+            return
+        lat = self.scene.lattice
+        if spacing <= analytic.compressed_limit(lat):
+            raise SolverError(f"spacing R = {spacing:.6g} is below the compressed limit of the {lat.name} lattice")
+        if spacing < 2.0:
+            v_max = rounded_polygon_area(lat, spacing) / math.pi
+            if v >= v_max * (1.0 - 1e-9):
+                raise SolverError(
+                    f"reduced volume v = {v:g} is infeasible at R = {spacing:.6g}: " + self._feasibility_hint(spacing)
+                    + "; increase the spacing or lower v"
+                )
+
+    # -- continuation ---------------------------------------------------------------------------
+    def advance(self, state: DiscreteState, spacing: float) -> DiscreteState:
+        """Continue from ``state`` to ``spacing``: tangent predictor, Newton corrector, step halving."""
+        self.check_feasible(spacing)
+        n = self.system.layout.size
+        current = state
+        h = spacing - current.spacing
+        if h == 0.0:
+            return current
+        while True:
+            target = current.spacing + h
+            if (h > 0 and target > spacing) or (h < 0 and target < spacing):
+                target = spacing
+            step = target - current.spacing
+            predicted_contact = current.contact_lengths + step * self._contact_slopes(current)
+            if np.min(predicted_contact) <= 0.0:
+                # the contacts vanish before the target: stop at failure
+                r_fail = self._failure_spacing_from(current)
+                if (step > 0 and spacing >= r_fail) or (step < 0 and spacing <= r_fail):
+                    raise SolverError(
+                        f"contact length reaches zero at R = {r_fail:.10g} before R = {spacing:.10g} (pull-off)",
+                        state=current,
+                    )
+                step *= 0.5 * float(np.min(current.contact_lengths / np.maximum(-step * self._contact_slopes(current), 1e-300)))
+                target = current.spacing + step
+            z = np.concatenate([current.unknowns, current.multipliers]) + step * current.tangent
+            try:
+                conv = newton(self.system, z[:n], z[n:], target, tol=self.tol, max_iter=20)
+                if np.min([conv.unknowns[self.system.layout.ell(p)] for p in self.cluster.contacts]) <= 0:
+                    raise SolverError("contact length <= 0")
+            except SolverError as err:
+                h = 0.5 * step
+                if abs(h) < 1e-7 * max(1.0, abs(spacing)):
+                    raise SolverError(f"continuation stalled at R = {current.spacing:.10g} towards R = {spacing:.10g}: {err}", state=current) from None
+                continue
+            current = self.finish(conv, target)
+            if target == spacing:
+                return current
+            h = 2.0 * step
+
+    def _contact_slopes(self, state: DiscreteState) -> np.ndarray:
+        lay = self.system.layout
+        return np.array([state.tangent[lay.ell(p)] for p in self.cluster.contacts])
+
+    def _failure_spacing_from(self, state: DiscreteState) -> float:
+        slopes = self._contact_slopes(state)
+        with np.errstate(divide="ignore"):
+            steps = np.where(slopes < 0, -state.contact_lengths / slopes, np.inf)
+        return state.spacing + float(np.min(steps))
+
+    # -- measuring ----------------------------------------------------------------------------
+    def finish(self, conv: Converged, spacing: float) -> DiscreteState:
+        """All reported quantities at a converged KKT point."""
+        sys, lay, cl = self.system, self.system.layout, self.cluster
+        x, lam, ev = conv.unknowns, conv.multipliers, conv.evaluation
+        n = lay.size
+        d_l_dr, f_r = sys.spacing_derivative(x, lam)
+        tangent = conv.sensitivity(f_r)
+        stiffness = float(f_r @ tangent)  # d^2E/dR^2 = F_R . dz/dR (d^2L/dR^2 = 0)
+        if sys.areas is not None and constraint_rank_margin(ev) < 1e-9:
+            raise SolverError(
+                f"the length and area constraints are degenerate at R = {spacing:.6g}: the pressure difference is "
+                "undetermined (" + self._feasibility_hint(spacing) + ")"
+            )
+        height, grad_h, dh_dr = self._height(x, spacing)
+        gammas = lam[lay.length_start : lay.length_start + self.cells]
+        dps = lam[lay.area_start : lay.area_start + self.cells] if sys.areas is not None else np.zeros(self.cells)
+        contacts = np.array([x[lay.ell(p)] for p in cl.contacts])
+        straight = 0.0
+        for p in cl.contacts:
+            pts = sys.positions(x, p, (0.0, 0.0), spacing)
+            chord = pts[-1] - pts[0]
+            normal = np.array([-chord[1], chord[0]]) / np.linalg.norm(chord)
+            straight = max(straight, float(np.max(np.abs((pts - pts[0]) @ normal))))
+        return DiscreteState(
+            spacing=float(spacing),
+            energy=ev.energy / self.cells,
+            force=d_l_dr / self.cells,
+            stiffness=stiffness / self.cells,
+            contact_lengths=contacts,
+            height=height,
+            height_slope=float(grad_h @ tangent[:n]) + dh_dr,
+            line_tension=np.array(gammas),
+            pressure_difference=np.array(dps),
+            min_eigenvalue=constrained_min_eigenvalue(ev, sys.metric(x)) if self.stability else None,
+            residual=conv.residual,
+            iterations=conv.iterations,
+            contact_straightness=straight,
+            outlines=tuple(self.outline_nodes(x, c, spacing) for c in range(self.cells)),
+            nodes_per_piece=self.order + 1,
+            unknowns=x,
+            multipliers=lam,
+            tangent=tangent,
+        )
+
+    def outline_nodes(self, x: np.ndarray, cell: int, spacing: float, u=None) -> np.ndarray:
+        pts = []
+        for t in self.cluster.cells[cell]:
+            seg = self.system.positions(x, t.piece, t.shift, spacing, u)
+            pts.append(seg[::-1][:-1] if t.reversed else seg[:-1])
+        closed = np.vstack(pts)
+        return np.vstack([closed, closed[:1]])
+
+    def _height(self, x: np.ndarray, spacing: float):
+        """Extent of cell 0 along the height direction d, its gradient in x and its explicit R-derivative.
+
+        On each free arc the extreme of ``d . x(u)`` is where ``d . t(u) = 0``; by the envelope
+        theorem the derivative of the extreme value is that of ``d . x(u*)`` at fixed ``u*``.
+        """
+        sys, lay, spec = self.system, self.system.layout, self.system.spec
+        d = np.asarray(self.cluster.height_direction)
+        fine = np.linspace(0.0, 1.0, 4 * self.order + 1)
+        best = {+1: (-np.inf, None), -1: (-np.inf, None)}
+        for t in self.cluster.cells[0]:
+            if self.cluster.pieces[t.piece].kind != "free":
+                continue
+            vals = sys.positions(x, t.piece, t.shift, spacing, fine) @ d
+            for sign in (+1, -1):
+                i = int(np.argmax(sign * vals))
+                if sign * vals[i] > best[sign][0]:
+                    best[sign] = (sign * vals[i], (t, fine[i]))
+        n = lay.size
+        total, grad, d_r = 0.0, np.zeros(n), 0.0
+        for sign in (+1, -1):
+            t, u = best[sign][1]
+            p = t.piece
+            th, il = lay.theta(p), lay.ell(p)
+            c, s = np.cos(x[th]), np.sin(x[th])
+            proj = d[0] * c + d[1] * s
+            dproj = spec.differentiation @ proj
+            for _ in range(30):  # Newton on d . t(u) = 0, inside the piece
+                val = float((spec.interpolation([u]) @ proj)[0])
+                der = float((spec.interpolation([u]) @ dproj)[0])
+                if der == 0.0:
+                    break
+                u_new = min(max(u - val / der, 0.0), 1.0)
+                if abs(u_new - u) < 1e-15:
+                    u = u_new
+                    break
+                u = u_new
+            rows = spec.cumulative_at([u])[0]
+            piece = self.cluster.pieces[p]
+            sh = np.array([piece.start_shift[0] + t.shift[0], piece.start_shift[1] + t.shift[1]])
+            point = sys.positions(x, p, t.shift, spacing, [u])[0]
+            total += sign * float(point @ d)
+            grad[th] += sign * x[il] * rows * (-s * d[0] + c * d[1])
+            grad[il] += sign * float(rows @ proj)
+            grad[lay.junction(piece.start)] += sign * d
+            d_r += sign * float(sh @ d)
+        return total, grad, d_r
+
+    # -- the failure point and the equilibrium -----------------------------------------------------
+    def failure(self, state: DiscreteState) -> DiscreteState:
+        """Newton on R for B(R) = 0 from a state in tension; the last step is an exact linear extrapolation."""
+        current = state
+        for _ in range(60):
+            slopes = self._contact_slopes(current)
+            b = current.contact_lengths
+            if np.all(slopes >= 0):
+                raise SolverError(f"the contacts do not shrink under tension at R = {current.spacing:.6g}", state=current)
+            r_zero = self._failure_spacing_from(current)
+            if float(np.min(b)) < 1e-7:
+                dr = r_zero - current.spacing
+                return replace(
+                    current,
+                    spacing=r_zero,
+                    energy=current.energy + current.force * dr + 0.5 * current.stiffness * dr * dr,
+                    force=current.force + current.stiffness * dr,
+                    height=current.height + current.height_slope * dr,
+                    contact_lengths=np.maximum(b + slopes * dr, 0.0),
+                )
+            # aim at a tenth of the current contact length: geometric approach, Newton-fast near 0
+            target_b = 0.1 * float(np.min(b)) if float(np.min(b)) > 1e-3 else 1e-9
+            i = int(np.argmin(b))
+            r_next = current.spacing + (target_b - b[i]) / slopes[i]
+            current = self.advance(current, r_next)
+        raise SolverError("failure point not reached", state=current)
+
+    def equilibrium(self, state: DiscreteState) -> DiscreteState:
+        """Newton on R for F(R) = 0 (F = dE/dR, F' = d^2E/dR^2 from the sensitivity)."""
+        current = state
+        for _ in range(50):
+            if current.stiffness <= 0:
+                raise SolverError(f"non-positive stiffness at R = {current.spacing:.6g}: no stable equilibrium nearby", state=current)
+            dr = -current.force / current.stiffness
+            if abs(dr) <= 1e-14 * max(1.0, current.spacing):
+                return current
+            dr = max(min(dr, 0.1), -0.1)
+            current = self.advance(current, current.spacing + dr)
+        raise SolverError("equilibrium spacing not found", state=current)
+
+
+def _states_table(states: list[DiscreteState]) -> CellStates:
+    def arr(f):
+        return np.array([f(s) for s in states], dtype=float)
+
+    mins = [s.min_eigenvalue for s in states]
+    return CellStates(
+        spacing=arr(lambda s: s.spacing),
+        energy=arr(lambda s: s.energy),
+        force=arr(lambda s: s.force),
+        stiffness=arr(lambda s: s.stiffness),
+        contact_length=arr(lambda s: s.contact_length),
+        height=arr(lambda s: s.height),
+        height_slope=arr(lambda s: s.height_slope),
+        line_tension=arr(lambda s: float(np.mean(s.line_tension))),
+        pressure_difference=arr(lambda s: float(np.mean(s.pressure_difference))),
+        min_eigenvalue=None if any(m is None for m in mins) else np.array(mins, dtype=float),
+    )
+
+
+class DiscreteSolver:
+    """Cells as closed elastic curves made of spectral pieces (docs/discrete_solver.md).
+
+    Parameters
+    ----------
+    nodes_per_piece : int or None
+        Lobatto points per piece (N + 1).  ``None``: the smallest resolution meeting ``tolerance``
+        at the scene's equilibrium (:func:`choose_resolution`), at least 17.
+    tolerance : float
+        Newton stops when the max-norm of the KKT residual is below this.
+    cells_per_period : int
+        Cells in one period (chain only for > 1).
+    initial_shape : ``"analytic"`` (exact dp = 0 cell) or ``"rounded"`` (straight contacts, circular arcs)
+    stability : compute the smallest constrained Hessian eigenvalue of every state
+    """
+
+    name = "discrete"
+
+    def __init__(
+        self,
+        nodes_per_piece: int | None = None,
+        tolerance: float = 1e-10,
+        *,
+        cells_per_period: int = 1,
+        initial_shape: str = "analytic",
+        stability: bool = True,
+        **options,
+    ):
+        if options:
+            raise TypeError(f"unknown discrete solver options: {', '.join(sorted(options))}")
+        if nodes_per_piece is not None and int(nodes_per_piece) < 3:
+            raise ValueError("nodes_per_piece must be >= 3")
+        if initial_shape not in ("analytic", "rounded"):
+            raise ValueError("initial_shape must be 'analytic' or 'rounded'")
+        self.nodes_per_piece = None if nodes_per_piece is None else int(nodes_per_piece)
+        self.tolerance = float(tolerance)
+        self.cells_per_period = int(cells_per_period)
+        self.initial_shape = initial_shape
+        self.stability = bool(stability)
+        self._warm: dict = {}
+
+    def _model(self, scene: Scene) -> _Model:
+        nodes = self.nodes_per_piece or choose_resolution(scene, max(self.tolerance, 1e-12))
+        key = (scene, nodes)
+        if key not in self._warm:
+            self._warm[key] = [_Model(scene, nodes - 1, self.tolerance, self.stability, self.cells_per_period, self.initial_shape), None]
+        return self._warm[key]
+
+    @one_thread
+    def relax_states(self, scene: Scene, spacings) -> list[DiscreteState]:
+        """Relaxed states at each spacing in order, warm-started along the sequence."""
+        r = np.atleast_1d(np.asarray(spacings, dtype=float))
+        if not np.all(np.isfinite(r)):
+            raise SolverError("non-finite spacing")
+        entry = self._model(scene)
+        model, last = entry
+        out = []
+        for spacing in r:
+            model.check_feasible(float(spacing))
+            if last is None:
+                last = model.start(float(spacing))
+            else:
+                last = model.advance(last, float(spacing))
+            out.append(last)
+        entry[1] = last
+        return out
+
+    def relax(self, scene: Scene, spacings) -> CellStates:
+        return _states_table(self.relax_states(scene, spacings))
+
+    @one_thread
+    def equilibrium_state(self, scene: Scene) -> DiscreteState:
+        guess = float(analytic.equilibrium(scene.lattice, scene.adhesion).spacing[0])
+        if scene.reduced_volume is not None:
+            guess = max(guess, self.compressed_limit(scene) + 0.05)
+        model, _ = self._model(scene)
+        start = self.relax_states(scene, [guess])[0]
+        return model.equilibrium(start)
+
+    def equilibrium(self, scene: Scene) -> CellStates:
+        return _states_table([self.equilibrium_state(scene)])
+
+    @one_thread
+    def failure_state(self, scene: Scene) -> DiscreteState:
+        eq = self.equilibrium_state(scene)
+        model, _ = self._model(scene)
+        return model.failure(eq)
+
+    def failure(self, scene: Scene) -> CellStates:
+        return _states_table([self.failure_state(scene)])
+
+    def compressed_limit(self, scene: Scene) -> float:
+        """dp = 0: the analytic limit (no free arc left).  With an area: where v = v_max(R) (straight contacts)."""
+        base = analytic.compressed_limit(scene.lattice)
+        v = scene.reduced_volume
+        if v is None:
+            return base
+        lat = scene.lattice
+        lo = base + 1e-12
+        f = lambda r: rounded_polygon_area(lat, r) / math.pi - v  # noqa: E731
+        if f(lo) >= 0:
+            return base
+        return float(brentq(f, lo, 2.0, xtol=1e-15))
+
+    @one_thread
+    def outline(self, scene: Scene, spacing: float, points_per_piece: int = 64) -> FloatArray:
+        """Closed outline (N, 2) of cell 0 at this spacing, centred on its area centroid."""
+        state = self.relax_states(scene, [spacing])[0]
+        model, _ = self._model(scene)
+        pts = model.outline_nodes(state.unknowns, 0, spacing, np.linspace(0.0, 1.0, points_per_piece))
+        return pts - _centroid(pts)
+
+
+def _centroid(pts: np.ndarray) -> np.ndarray:
+    x, y = pts[:, 0], pts[:, 1]
+    cross = x[:-1] * y[1:] - x[1:] * y[:-1]
+    area = 0.5 * cross.sum()
+    return np.array([((x[:-1] + x[1:]) * cross).sum(), ((y[:-1] + y[1:]) * cross).sum()]) / (6.0 * area)
+
+
+@lru_cache(maxsize=64)
+@one_thread
+def choose_resolution(scene: Scene, tolerance: float = 1e-10, candidates: tuple[int, ...] = (9, 13, 17, 25, 33, 49, 65)) -> int:
+    """The smallest nodes_per_piece whose energy and force agree with the next finer one to ``tolerance``.
+
+    Compares N and the next candidate (about 1.5 N) at the dp = 0 equilibrium spacing of the
+    lattice (or the area-constrained start there): with spectral convergence the finer one is
+    far more accurate, so the difference estimates the error of the coarser.
+    """
+    spacing = float(analytic.equilibrium(scene.lattice, scene.adhesion).spacing[0])
+    if scene.reduced_volume is not None:
+        spacing = max(spacing, DiscreteSolver(17).compressed_limit(scene) + 0.05)
+    previous = None
+    for nodes in candidates:
+        st = DiscreteSolver(nodes, stability=False).relax_states(scene, [spacing])[0]
+        if previous is not None:
+            scale_e = max(1.0, abs(st.energy))
+            scale_f = max(1.0, abs(st.force))
+            if abs(previous[1].energy - st.energy) <= tolerance * scale_e and abs(previous[1].force - st.force) <= tolerance * scale_f:
+                return previous[0]
+        previous = (nodes, st)
+    return candidates[-1]
