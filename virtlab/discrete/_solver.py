@@ -348,7 +348,8 @@ class _Model:
                     energy=current.energy + current.force * dr + 0.5 * current.stiffness * dr * dr,
                     force=current.force + current.stiffness * dr,
                     height=current.height + current.height_slope * dr,
-                    contact_lengths=np.maximum(b + slopes * dr, 0.0),
+                    # extrapolated to B = 0; remove the rounding residue of the vanishing contacts
+                    contact_lengths=np.where(b + slopes * dr < 1e-9, 0.0, b + slopes * dr),
                 )
             # aim at a tenth of the current contact length: geometric approach, Newton-fast near 0
             target_b = 0.1 * float(np.min(b)) if float(np.min(b)) > 1e-3 else 1e-9
