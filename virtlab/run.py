@@ -36,6 +36,8 @@ CURVE_COLUMNS = (
     "H",
     "line_tension",
     "pressure_difference",
+    "min_eigenvalue",
+    "stable",
     "failure_point",
 )
 
@@ -221,6 +223,8 @@ def _curve_frame(protocol: Protocol, scene_run: SceneRun) -> pd.DataFrame:
             "H": st.height,
             "line_tension": st.line_tension,
             "pressure_difference": st.pressure_difference,
+            "min_eigenvalue": _optional(st.min_eigenvalue, n),
+            "stable": pd.array([None] * n if st.min_eigenvalue is None else list(st.min_eigenvalue > 0), dtype="boolean"),
             "failure_point": np.arange(n) == (n - 1) if scene_run.reaches_failure else np.zeros(n, bool),
         },
         columns=list(CURVE_COLUMNS),

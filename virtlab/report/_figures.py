@@ -123,3 +123,22 @@ def shapes(result: Result, path: Path, max_rows: int = 3) -> None:
     fig.subplots_adjust(left=0.05, right=0.99, top=0.99, bottom=0.01, hspace=0.05)
     fig.savefig(path, dpi=_DPI)
     plt.close(fig)
+
+
+def pressure_difference(result: Result, path: Path) -> None:
+    """Delta p (the area multiplier) along the load, one line per omega; unstable states hollow."""
+    xcol, _, xlabel, _ = _response(result)
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    for omega, rows in result.curve.groupby("omega", sort=False):
+        line, = ax.plot(rows[xcol], rows["pressure_difference"], lw=1.4, label=f"ω = {omega:g}")
+        stable = rows["stable"]
+        if stable.notna().any():
+            bad = rows[stable.fillna(True) == False]  # noqa: E712  (nullable booleans)
+            ax.plot(bad[xcol], bad["pressure_difference"], "o", mfc="none", color=line.get_color(), ms=4)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("Δp (area multiplier, Ω = E + γL + Δp A)")
+    ax.set_title(f"{result.protocol.name}: v = {result.protocol.reduced_volume:g}; hollow = unstable")
+    ax.legend(fontsize=7, frameon=False)
+    fig.subplots_adjust(left=0.14, right=0.97, top=0.92, bottom=0.13)
+    fig.savefig(path, dpi=_DPI)
+    plt.close(fig)

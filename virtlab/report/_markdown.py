@@ -30,6 +30,8 @@ def _table(frame: pd.DataFrame, digits: int = 10) -> str:
 def _paper_comparison(result: Result, other: pd.DataFrame | None) -> str:
     s = result.summary
     n = result.protocol.lattice.neighbours
+    if result.protocol.reduced_volume is not None:
+        return _volume_comparison(result)
     rows = []
     for _, r in s.iterrows():
         e_paper = _paper.equilibrium_energy(r["omega"])
@@ -91,6 +93,40 @@ def _paper_comparison(result: Result, other: pd.DataFrame | None) -> str:
     return "\n".join(text)
 
 
+def _volume_comparison(result: Result) -> str:
+    """With the area fixed: the solver's optimum over R (F = 0) against the paper's arc-cell estimates."""
+    from .. import estimates
+
+    v = result.protocol.reduced_volume
+    lattice = result.protocol.lattice.name
+    lines = ["| quantity | omega | paper | virtlab (optimum over R) | virtlab - paper |", "|---|---|---|---|---|"]
+    notes = []
+    for _, r in result.summary.iterrows():
+        w = r["omega"]
+        if lattice == "chain":
+            lines.append(f"| R_s (Eq. 44) | {w:g} | {_paper.stadium_spacing(v):.10g} | {r['R0']:.10g} | {r['R0'] - _paper.stadium_spacing(v):.2e} |")
+            lines.append(f"| E_t (Eq. 45) | {w:g} | {_paper.stadium_energy(v, w):.10g} | {r['E0']:.10g} | {r['E0'] - _paper.stadium_energy(v, w):.2e} |")
+        elif lattice == "square":
+            printed = _paper.rhombus_spacing_as_printed(v)
+            corrected = estimates.square_rhombus(v, w).spacing
+            lines.append(f"| R_s (Eq. 47 as printed) | {w:g} | {printed:.10g} | {r['R0']:.10g} | {r['R0'] - printed:.2e} |")
+            lines.append(f"| R_s (Eq. 47 corrected) | {w:g} | {corrected:.10g} | {r['R0']:.10g} | {r['R0'] - corrected:.2e} |")
+    if lattice == "chain":
+        notes.append(
+            "Eqs. 44-45 are the stadium cell (two half circles, two straight contacts) at v; the paper reports that "
+            "the simulated optimum lies close to it. Eq. 46, v* = (2 sqrt(omega) - 1)/omega, is where the stadium is "
+            "also the Delta p = 0 state."
+        )
+    elif lattice == "square":
+        notes.append(
+            "Eq. 47 as printed, 2 - 2 sqrt((1-v)(4-pi)), does not reproduce the paper's own 1.773; the quarter-circle "
+            "cell's geometry gives 2 - sqrt((1-v)(4-pi)) (derived in `virtlab/estimates.py`), which does (1.77305 at v = 0.94)."
+        )
+    else:
+        return "The paper quotes no numbers for the hexagonal lattice with the area fixed."
+    return "\n".join(lines) + "\n\n" + " ".join(notes)
+
+
 def render(result: Result, figures: dict[str, str], dense_note: str | None, other: pd.DataFrame | None = None) -> str:
     p = result.protocol
     response = "force per cell F = dE/dR (Eq. 35)" if p.response == "force" else "pressure P (Eqs. 40-41)"
@@ -131,6 +167,7 @@ def render(result: Result, figures: dict[str, str], dense_note: str | None, othe
         "",
         "- `curve.csv`: one row per relaxation (lattice, omega, R, strain, area_strain, energy, force, pressure, ...)",
         "- `summary.csv`: one row per omega",
+        "- `shapes.csv`: the drawn cell outlines as coordinates (omega, label, R, x, y)",
         "- `protocol.yaml`: the protocol as run (after `--set` overrides)",
         "",
     ]

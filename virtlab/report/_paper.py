@@ -22,3 +22,22 @@ def equilibrium_spacing(omega: float, neighbours: int) -> float:
     phi0 = math.pi / neighbours
     cot = 0.0 if neighbours == 2 else math.cos(phi0) / math.sin(phi0)
     return 2.0 / math.sqrt(omega) + 2.0 * (1.0 - 1.0 / math.sqrt(omega)) * phi0 * cot
+
+
+def stadium_spacing(reduced_volume: float) -> float:
+    """Eq. 44 as printed: R_s = 2 - 2 sqrt(1 - v)."""
+    return 2.0 - 2.0 * math.sqrt(1.0 - reduced_volume)
+
+
+def stadium_energy(reduced_volume: float, omega: float) -> float:
+    """Eq. 45 as printed: E_t = pi/v + pi (1/v - omega) sqrt(1 - v)."""
+    return math.pi / reduced_volume + math.pi * (1.0 / reduced_volume - omega) * math.sqrt(1.0 - reduced_volume)
+
+
+def rhombus_spacing_as_printed(reduced_volume: float) -> float:
+    """Eq. 47 as printed: R_s = 2 - 2 sqrt((1 - v)(4 - pi)) (a misprint, see virtlab.estimates)."""
+    return 2.0 - 2.0 * math.sqrt((1.0 - reduced_volume) * (4.0 - math.pi))
+
+
+RHOMBUS_SPACING_QUOTED = 1.773
+"""Text after Eq. 47: 'It gives R_s = 1.773 for omega = 4' (Fig. 15a: v = 0.94, R = 1.774)."""

@@ -34,6 +34,18 @@ def _other_lattice_summary(result: Result):
     return summary_over_adhesion(AnalyticSolver(), other, result.protocol.omega)
 
 
+def _shapes_table(result: Result):
+    """Cell outlines as coordinates: one row per point (omega, label, R, x, y)."""
+    import pandas as pd
+
+    frames = [
+        pd.DataFrame({"omega": run.scene.adhesion, "label": shape.label, "R": shape.spacing,
+                      "x": shape.outline[:, 0], "y": shape.outline[:, 1]})
+        for run in result.runs for shape in run.shapes
+    ]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["omega", "label", "R", "x", "y"])
+
+
 def write_report(result: Result, out_dir: Path | str) -> Path:
     """Write curve.csv, summary.csv, report.md, figures and protocol.yaml into ``out_dir``.
 
@@ -52,6 +64,8 @@ def write_report(result: Result, out_dir: Path | str) -> Path:
             result.curve.to_csv(tmp / "curve.csv", index=False)
         if opts.summary:
             result.summary.to_csv(tmp / "summary.csv", index=False)
+        if opts.shapes:
+            _shapes_table(result).to_csv(tmp / "shapes.csv", index=False)
         figures: dict[str, str] = {}
         dense, note = (None, None)
         if opts.figures:
@@ -63,6 +77,9 @@ def write_report(result: Result, out_dir: Path | str) -> Path:
                 panels = "fig4_panels.png" if result.protocol.response == "force" else "fig5_panels.png"
                 _figures.paper_panels(result, dense, tmp / panels)
                 figures["The paper's Fig. 4 panels" if panels.startswith("fig4") else "The paper's Fig. 5 panels"] = panels
+            if result.protocol.reduced_volume is not None:
+                _figures.pressure_difference(result, tmp / "pressure_difference.png")
+                figures["Pressure difference along the load"] = "pressure_difference.png"
             if opts.shapes:
                 _figures.shapes(result, tmp / "shapes.png")
                 figures["Cell shapes (neighbours in grey)"] = "shapes.png"

@@ -12,7 +12,8 @@ Every dimensionless prediction is multiplied by its SI scale (:mod:`virtlab.unit
 proportional to the rigidity; the shape of the curve and the failure strain fix ``omega``.
 The fit is :func:`scipy.optimize.least_squares` on residuals weighted by the measurement
 errors; the covariance is ``(J^T J)^-1`` at the optimum (J the Jacobian of the weighted
-residuals), scaled by the reduced chi-square when the file gives no errors.
+residuals), where the file gives no errors, one standard deviation per kind
+of quantity is estimated from the scatter of the residuals (and the fit repeated).
 
 CSV format (see ``docs/studies.md``): ``#`` lines are comments (kept in the report, for the
 data's origin); column names carry their unit in brackets, parsed by pint::
@@ -241,19 +242,24 @@ def _observations(data: Measurements, sample: str) -> list[_Observation]:
     if data.kind == "curve":
         strain = next(c for c in CURVE_STRAINS if c in rows)
         response = next(c for c in CURVE_RESPONSES if c in rows)
-        errors = rows.get(f"{response}_error")
-        for i, (_, row) in enumerate(rows.iterrows()):
-            err = None if errors is None or pd.isna(errors.iloc[i]) else float(errors.iloc[i])
-            obs.append(_Observation(response, float(row[strain]), float(row[response]), err))
-        if "failure" in rows and rows["failure"].any():
-            failed = rows[rows["failure"]]
-            if len(failed) > 1:
-                raise InputError(f"{Path(data.source).name}: failure", f"sample {sample!r} marks {len(failed)} rows; mark only the rupture point")
-            quantity = "failure_strain" if strain == "strain" else "failure_area_strain"
-            value = float(failed[strain].iloc[0])
-            err_col = f"{strain}_error"
-            err = float(failed[err_col].iloc[0]) if err_col in failed and not pd.isna(failed[err_col].iloc[0]) else None
-            obs.append(_Observation(quantity, None, value, err if err is not None else DEFAULT_FAILURE_STRAIN_ERROR * abs(value)))
+        failed = rows["failure"] if "failure" in rows else pd.Series(False, index=rows.index)
+        if failed.sum() > 1:
+            raise InputError(f"{Path(data.source).name}: failure", f"sample {sample!r} marks {int(failed.sum())} rows; mark only the rupture point")
+
+        def error(row, column):
+            value = row.get(column)
+            return None if value is None or pd.isna(value) else float(value)
+
+        for _, row in rows[~failed].iterrows():
+            obs.append(_Observation(response, float(row[strain]), float(row[response]), error(row, f"{response}_error")))
+        # the rupture point is not a point of the curve (past it the model has no state): it measures
+        # the failure strain and the failure force or pressure, both smooth functions of omega
+        for _, row in rows[failed].iterrows():
+            value = float(row[strain])
+            strain_error = error(row, f"{strain}_error")
+            obs.append(_Observation(f"failure_{strain}", None, value,
+                                    strain_error if strain_error is not None else DEFAULT_FAILURE_STRAIN_ERROR * abs(value)))
+            obs.append(_Observation(f"failure_{response}", None, float(row[response]), error(row, f"{response}_error")))
     else:
         for quantity in TABLE_QUANTITIES:
             if quantity not in rows:
@@ -308,51 +314,62 @@ class Fit:
 
 
 def _fit_sample(model: _Model, obs: list[_Observation], omega_guess: float) -> dict[str, Any]:
-    values = np.array([o.value for o in obs])
-    weighted = all(o.error is not None for o in obs)
-    if weighted:
-        sigma = np.array([o.error for o in obs])
-    else:  # unit weights in each quantity's own scale: relative to its largest measured magnitude
-        sigma = np.array([o.error if o.error is not None else max(np.max(np.abs([p.value for p in obs if p.quantity == o.quantity])), 1e-300)
-                          for o in obs])
-    scaled = [o for o in obs if _SCALE_OF[o.quantity] is not None]
-    if not scaled:
-        raise InputError("data", "nothing in the data sets the force scale; give a force, pressure or modulus")
+    """Weighted least squares in (log(omega - 1), log ratio); covariance from the Jacobian.
 
-    def best_ratio(omega: float) -> float:
+    Observations without an error share one standard deviation per kind (force, pressure, ...),
+    estimated from the scatter of their residuals about a first fit (then the fit is repeated).
+    """
+    values = np.array([o.value for o in obs])
+
+    def kind(o: _Observation) -> str:
+        return _SCALE_OF[o.quantity] or o.quantity
+
+    if not any(_SCALE_OF[o.quantity] is not None for o in obs):
+        raise InputError("data", "nothing in the data sets the force scale; give a force, pressure or modulus")
+    missing = {kind(o) for o in obs if o.error is None}
+    largest = {k: max(abs(o.value) for o in obs if kind(o) == k) or 1.0 for k in missing}
+    sigma = np.array([o.error if o.error is not None else largest[kind(o)] for o in obs])
+
+    def residuals(theta: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        omega, ratio = 1.0 + math.exp(theta[0]), math.exp(theta[1])
+        return (model.predict(omega, ratio, obs) - values) / sigma
+
+    def best_ratio(omega: float, sigma: np.ndarray) -> float:
         """The rigidity ratio minimising the weighted residual at fixed omega (linear in the ratio)."""
         unit = model.predict(omega, 1.0, obs)
         mask = np.array([_SCALE_OF[o.quantity] is not None for o in obs])
         a, b = unit[mask] / sigma[mask], values[mask] / sigma[mask]
         return max(float(a @ b / (a @ a)), 1e-12)
 
-    def residuals(theta: np.ndarray) -> np.ndarray:
-        omega, ratio = 1.0 + math.exp(theta[0]), math.exp(theta[1])
-        return (model.predict(omega, ratio, obs) - values) / sigma
+    def solve(sigma: np.ndarray):
+        # a coarse scan over omega (best ratio at each) keeps the local fit out of wrong minima
+        grid = sorted({*np.geomspace(1.02, 200.0, 30), float(omega_guess)})
+        costs = [float(np.sum(residuals(np.array([math.log(w - 1.0), math.log(best_ratio(w, sigma))]), sigma) ** 2)) for w in grid]
+        omega0 = grid[int(np.argmin(costs))]
+        theta0 = np.array([math.log(omega0 - 1.0), math.log(best_ratio(omega0, sigma))])
+        return least_squares(residuals, theta0, args=(sigma,), method="lm", x_scale="jac", jac="3-point", xtol=1e-12, ftol=1e-12)
 
-    # a coarse scan over omega (with the best ratio at each) keeps the local fit out of wrong minima
-    grid = sorted({*np.geomspace(1.02, 200.0, 30), float(omega_guess)})
-    costs = []
-    for omega in grid:
-        ratio = best_ratio(omega)
-        costs.append(float(np.sum(residuals(np.array([math.log(omega - 1.0), math.log(ratio)])) ** 2)))
-    omega0 = grid[int(np.argmin(costs))]
-    theta0 = np.array([math.log(omega0 - 1.0), math.log(best_ratio(omega0))])
-    solution = least_squares(residuals, theta0, method="lm", x_scale="jac", jac="3-point", xtol=1e-12, ftol=1e-12)
-    theta = solution.x
-    jac = solution.jac
+    solution = solve(sigma)
+    estimated = {}
+    if missing:
+        physical = solution.fun * sigma
+        for k in missing:
+            mask = np.array([kind(o) == k and o.error is None for o in obs])
+            free = max(int(mask.sum()) - 2, 1)
+            estimated[k] = max(float(np.sqrt(np.sum(physical[mask] ** 2) / free)), 1e-300)
+        sigma = np.array([o.error if o.error is not None else estimated[kind(o)] for o in obs])
+        solution = solve(sigma)
+    theta, jac = solution.x, solution.jac
     dof = len(obs) - 2
     chi2 = float(np.sum(solution.fun**2))
     try:
         cov_theta = np.linalg.inv(jac.T @ jac)
     except np.linalg.LinAlgError:
         cov_theta = np.full((2, 2), np.nan)
-    if not weighted:
-        cov_theta = cov_theta * (chi2 / dof if dof > 0 else np.nan)
     omega, ratio = 1.0 + math.exp(theta[0]), math.exp(theta[1])
     gradient = np.diag([omega - 1.0, ratio])  # d(omega, ratio)/d(theta)
     cov = gradient @ cov_theta @ gradient.T
-    return {"omega": omega, "ratio": ratio, "cov": cov, "chi2": chi2, "dof": dof, "weighted": weighted,
+    return {"omega": omega, "ratio": ratio, "cov": cov, "chi2": chi2, "dof": dof, "estimated": estimated,
             "sigma": sigma, "success": bool(solution.success)}
 
 
@@ -422,9 +439,10 @@ def fit_measurements(protocol: Protocol, data: Measurements) -> Fit:
                                     "unit": data.units.get(o.quantity, "") if o.quantity in data.units else ""})
         if data.kind == "curve":
             curve_rows.append(_dense_curve(model, sample, omega, ratio, obs))
-        if not result["weighted"]:
-            notes.append(f"sample {sample}: no errors in the file; uncertainties are scaled by the reduced chi-square "
-                         f"({result['chi2']:.3g}/{result['dof']})")
+        for kind_name, value in result["estimated"].items():
+            unit = {"force": "N", "pressure": "Pa" if system.form == "slab" else "N/m"}.get(kind_name, "")
+            notes.append(f"sample {sample}: the file gives no {kind_name} errors; estimated from the scatter of the "
+                         f"residuals about the fit: {value:.3g} {unit}".rstrip())
         if not result["success"]:
             notes.append(f"sample {sample}: the least-squares fit did not report convergence")
     strain_columns = ("strain", "area_strain") if data.kind == "curve" else ("failure_strain", "failure_area_strain")
@@ -453,13 +471,16 @@ def _dense_curve(model: _Model, sample: str, omega: float, ratio: float, obs: li
 
 # -- synthetic data ---------------------------------------------------------------------------
 def synthesize_curve(protocol: Protocol, omega: float, strains, noise: float, *, rigidity_ratio: float = 1.0,
-                     seed: int = 0, sample: str = "synthetic", unit: str | None = None) -> pd.DataFrame:
-    """A load curve of the protocol's model with Gaussian noise, in the CSV format (SI columns).
+                     failure_strain_noise: float = 0.02, seed: int = 0, sample: str = "synthetic",
+                     unit: str | None = None) -> pd.DataFrame:
+    """A load curve of the protocol's model with Gaussian noise, in the CSV format.
 
     The response at each strain is the model's (``omega``, rigidity ``rigidity_ratio`` times
-    the units block's) plus noise of standard deviation ``noise`` times the largest response;
-    the last strain is the model's failure strain, marked ``failure``.  ``strains`` are the
-    earlier strains (below failure).
+    the units block's) plus noise of standard deviation ``noise`` times the largest response
+    (written as the response's ``_error``).  A last row, marked ``failure``, is the rupture:
+    the model's failure strain times ``1 + failure_strain_noise * N(0, 1)`` (its
+    ``strain_error`` is ``failure_strain_noise`` times the failure strain) and the failure
+    force or pressure plus noise.  ``strains`` below the failure strain are kept.
     """
     system = unit_system(protocol.units)
     measure_name = "strain" if protocol.response == "force" else "area_strain"
@@ -468,21 +489,25 @@ def synthesize_curve(protocol: Protocol, omega: float, strains, noise: float, *,
     scene = Scene(protocol.lattice, omega, protocol.reduced_volume)
     r0 = float(model.solver.equilibrium(scene).spacing[0])
     fail_strain = model.schedule.from_spacing(float(model.solver.failure(scene).spacing[0]), r0)
-    xs = [float(x) for x in strains if x < fail_strain] + [fail_strain]
-    obs = [_Observation(response, x, 0.0, None) for x in xs]
+    xs = [float(x) for x in strains if x < fail_strain]
+    obs = [_Observation(response, x, 0.0, None) for x in xs] + [_Observation(f"failure_{response}", None, 0.0, None)]
     clean = model.predict(omega, rigidity_ratio, obs)
     sigma = noise * float(np.max(np.abs(clean)))
     rng = np.random.default_rng(seed)
     noisy = clean + rng.normal(0.0, sigma, size=clean.size)
+    strain_sigma = failure_strain_noise * abs(fail_strain)
+    measured_failure = fail_strain + rng.normal(0.0, strain_sigma) if strain_sigma > 0 else fail_strain
     si = "N" if response == "force" else ("Pa" if system.form == "slab" else "N/m")
     unit = unit or si
     factor = float(UNITS.Quantity(1.0, si).to(unit).magnitude)
+    n = len(xs) + 1
     return pd.DataFrame({
         "sample": sample,
-        measure_name: xs,
+        measure_name: [*xs, measured_failure],
+        f"{measure_name}_error": [math.nan] * (n - 1) + [strain_sigma if strain_sigma > 0 else math.nan],
         f"{response} [{unit}]": noisy * factor,
-        f"{response}_error [{unit}]": np.full(len(xs), sigma * factor),
-        "failure": [False] * (len(xs) - 1) + [True],
+        f"{response}_error [{unit}]": np.full(n, sigma * factor),
+        "failure": [False] * (n - 1) + [True],
     })
 
 
