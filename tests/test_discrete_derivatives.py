@@ -73,11 +73,13 @@ def test_spacing_derivative_of_the_lagrangian_and_residual_is_exact(name):
     assert np.abs(f_r - fd_r).max() < 1e-7 * (1 + np.abs(f_r).max())
 
 
-@pytest.mark.parametrize("lattice,volume", [("chain", None), ("square", None), ("chain", 0.9), ("square", 0.96), ("hexagonal", 0.97)])
-def test_force_stiffness_and_height_slope_agree_with_differences_of_relaxed_states(lattice, volume):
+@pytest.mark.parametrize(
+    "lattice,volume,offset", [("chain", None, 0.1), ("square", None, 0.1), ("chain", 0.9, 0.15), ("square", 0.96, 0.15), ("hexagonal", 0.97, 0.06)]
+)
+def test_force_stiffness_and_height_slope_agree_with_differences_of_relaxed_states(lattice, volume, offset):
     r0 = float(analytic.equilibrium(lattice, 4.0).spacing[0])
     # with an area, away from the feasibility edge, where the state is stiff (|E'''| ~ 1e4)
-    spacing = r0 + 0.1 if volume is None else max(r0, DiscreteSolver(17).compressed_limit(Scene(lattice, 4.0, volume))) + 0.15
+    spacing = r0 + offset if volume is None else max(r0, DiscreteSolver(17).compressed_limit(Scene(lattice, 4.0, volume))) + offset
     h = 2e-5
     solver = DiscreteSolver(25, tolerance=1e-12, stability=False)
     minus, mid, plus = solver.relax_states(Scene(lattice, 4.0, volume), [spacing - h, spacing, spacing + h])
