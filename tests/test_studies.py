@@ -161,6 +161,25 @@ def test_killed_sweep_loses_no_finished_point_and_recomputes_none(tmp_path):
     assert (kept == before.set_index("key").loc[sorted(finished_before), "finished_at"]).all()
 
 
+def test_ctrl_c_stops_the_sweep_keeping_what_finished(tmp_path):
+    path = _study(tmp_path, "slow", set={"load.points": 2000, "output.shapes": 0}, vary={"omega": {"geomspace": [1.1, 50, 200]}})
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "virtlab", "sweep", str(path), "--out", str(out), "--workers", "1", "--quiet"]
+    proc = subprocess.Popen(command, cwd=tmp_path, start_new_session=True, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and not (out / "study.sqlite").exists():
+        time.sleep(0.05)
+    time.sleep(1.0)
+    os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C sends to the terminal's process group
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130
+    assert "rerun the same command to resume" in err
+    with StudyStore(out) as store:
+        points = store.points()
+    assert 0 < (points["status"] == "done").sum() < 200
+    assert (points.loc[points["status"] == "done", "run_count"] == 1).all()
+
+
 def test_report_is_regenerated_from_the_store_alone(tmp_path, capsys):
     study = load_study(_study(tmp_path, vary={"omega": [2, 4, 8]}))
     run_study(study, tmp_path / "out", workers=1, progress=False)

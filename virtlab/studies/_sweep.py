@@ -99,7 +99,8 @@ def run_study(
     retry_failed : bool
         Recompute points stored as failed.
     export : bool
-        Write the tables and the study report at the end.
+        Write the tables and the study report at the end (not after Ctrl-C: the store keeps
+        every finished point, and ``virtlab study-report`` or a rerun writes them).
 
     Returns
     -------
@@ -134,7 +135,7 @@ def run_study(
         finally:
             bar.close()
         results = store.results()
-        if export:
+        if export and not interrupted:  # after Ctrl-C, exit quickly: the store has every finished point
             export_tables(store, out_dir)
             from ._report import write_study_report
 
