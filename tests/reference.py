@@ -108,7 +108,7 @@ _INTEGRAL_CACHE: dict = {}
 
 def _integrals(kind: str, n: int, omega, p):
     """(s0, x0, y0, J) with J = int_0^phi0 phidot/2 dphi, at the current precision (cached)."""
-    key = (kind, n, str(omega), mp.prec, mp.mpf(p)._mpf_)
+    key = (kind, n, mp.mpf(omega)._mpf_, mp.prec, mp.mpf(p)._mpf_)
     hit = _INTEGRAL_CACHE.get(key)
     if hit is not None:
         return hit
@@ -116,13 +116,20 @@ def _integrals(kind: str, n: int, omega, p):
     g, points = _ratio(kind, n, mp.mpf(p))
     rw = mp.sqrt(omega)
 
-    def inv_rate(phi):
-        return 1 / (rw * mp.sqrt(g(phi)))
+    memo = {}  # the four quadratures visit the same nodes: evaluate phidot, cos, sin once
 
-    s0 = mp.quad(inv_rate, points)
-    x0 = mp.quad(lambda phi: mp.cos(phi) * inv_rate(phi), points)
-    y0 = mp.quad(lambda phi: mp.sin(phi) * inv_rate(phi), points)
-    J = mp.quad(lambda phi: rw * mp.sqrt(g(phi)) / 2, points)
+    def at(phi):
+        key = phi._mpf_
+        hit = memo.get(key)
+        if hit is None:
+            rate = rw * mp.sqrt(g(phi))
+            hit = memo[key] = (rate, mp.cos(phi), mp.sin(phi))
+        return hit
+
+    s0 = mp.quad(lambda phi: 1 / at(phi)[0], points)
+    x0 = mp.quad(lambda phi: at(phi)[1] / at(phi)[0], points)
+    y0 = mp.quad(lambda phi: at(phi)[2] / at(phi)[0], points)
+    J = mp.quad(lambda phi: at(phi)[0] / 2, points)
     out = (s0, x0, y0, J)
     if len(_INTEGRAL_CACHE) > 20000:
         _INTEGRAL_CACHE.clear()
@@ -291,8 +298,11 @@ def equilibrium(lattice, omega, dps: int = DPS) -> RefState:
 
 
 def _solve_bracketed(f, lo, hi):
-    """Root of f in [lo, hi] (f changes sign) by mpmath.findroot (Anderson-Bjorck)."""
-    return mp.findroot(f, (lo, hi), solver="anderson", tol=mp.eps**2 * 16, maxsteps=200)
+    """Root of f in [lo, hi] (f changes sign) by mpmath.findroot: Anderson-Bjorck at 15 digits
+    (cheap quadratures), then secant polishing at the working precision (3-4 evaluations)."""
+    with mp.workdps(15):
+        u1 = mp.findroot(f, (mp.mpf(lo), mp.mpf(hi)), solver="anderson", maxsteps=100)
+    return mp.findroot(f, (u1, u1 + mp.mpf("1e-9")), solver="secant", tol=mp.eps * 64, maxsteps=50)
 
 
 @functools.lru_cache(maxsize=None)
@@ -304,12 +314,17 @@ def failure(lattice, omega, dps: int = DPS) -> RefState:
         def B_of(u):
             return _geometry("d", n, omega, mp.exp(u))[0]
 
-        hi = mp.mpf(40)  # d = e^40: practically the equilibrium, B = B0 > 0
-        lo = hi
-        while B_of(lo) > 0:
-            hi, lo = lo, lo - 4
-            if lo < -400:
-                raise RuntimeError("no failure point found")
+        # B decreases monotonically from B0 > 0 (u -> inf) to -inf (u -> -inf): bracket in steps of 4
+        lo = hi = mp.mpf(0)
+        with mp.workdps(15):  # bracketing needs only the sign
+            if B_of(lo) > 0:
+                while B_of(lo) > 0:
+                    hi, lo = lo, lo - 4
+                    if lo < -400:
+                        raise RuntimeError("no failure point found")
+            else:
+                while B_of(hi) <= 0:
+                    lo, hi = hi, hi + 4
         u = _solve_bracketed(B_of, lo, hi)
         return _make_state("d", n, omega, mp.exp(u))
 
@@ -326,7 +341,7 @@ def state_at_spacing(lattice, omega, R_target: str, dps: int = DPS) -> RefState:
             fl = failure(lattice, omega, dps)
             if Rt > fl.R:
                 raise ValueError("beyond failure")
-            lo = mp.log(fl.param)
+            lo = mp.log(fl.param) - mp.mpf("0.01")  # just past failure (B < 0, R > R_m): resid > 0
         elif Rt < R0:
             kind = "e"  # R grows with e = cos(phi0) - C towards R0
             lo = mp.mpf(0)
@@ -336,20 +351,21 @@ def state_at_spacing(lattice, omega, R_target: str, dps: int = DPS) -> RefState:
         def resid(u):
             return _geometry(kind, n, omega, mp.exp(u))[1] - Rt
 
-        if kind == "d":
-            # resid(lo) >= 0; walk up until resid < 0
-            hi = lo + 2
-            while resid(hi) >= 0:
-                lo, hi = hi, hi + 4
-            if resid(lo) == 0:
-                return _make_state(kind, n, omega, mp.exp(lo))
-        else:
-            # resid -> R_min - Rt < 0 as e -> 0, -> R0 - Rt > 0 as e -> inf
-            lo, hi = mp.mpf(0), mp.mpf(0)
-            while resid(lo) >= 0:
-                lo -= 4
-            while resid(hi) <= 0:
-                hi += 4
+        if kind == "d" and resid(lo) == 0:
+            return fl
+        with mp.workdps(15):  # bracketing (signs only; a sign error within 1e-15 of the root is harmless)
+            if kind == "d":
+                # resid(lo) >= 0; walk up until resid < 0
+                hi = lo + 2
+                while resid(hi) >= 0:
+                    lo, hi = hi, hi + 4
+            else:
+                # resid -> R_min - Rt < 0 as e -> 0, -> R0 - Rt > 0 as e -> inf
+                lo, hi = mp.mpf(0), mp.mpf(0)
+                while resid(lo) >= 0:
+                    lo -= 4
+                while resid(hi) <= 0:
+                    hi += 4
         u = _solve_bracketed(resid, lo, hi)
         return _make_state(kind, n, omega, mp.exp(u))
 
@@ -375,6 +391,32 @@ def equilibrium_closed_form(lattice, omega):
     H0 = 2 * r0 + 2 * (1 - r0) * phi0 / mp.sin(phi0)
     B0 = 2 * phi0 * (1 - r0)
     return E0, R0, H0, B0
+
+
+def equilibrium_moduli_closed_form(lattice, omega):
+    """(K, mu) at the equilibrium from a hand expansion of the integrals in chi = 1/C.
+
+    With a = cos(phi), c0 = cos(phi0), s = sin(phi0), g = (1 - chi a)/(1 - chi c0) gives
+    g^(-1/2) = 1 + chi (a - c0)/2 + O(chi^2) and, to second order, the chi^2 coefficient of
+    E = 2n (J - omega (phi0 - s0)/2) is (n sqrt(omega)/4) I2 (the O(chi) term cancels: Eq. 31),
+    with I2 = int_0^phi0 (a - c0)^2 = phi0/2 - 3 s c0/2 + c0^2 phi0.  Then
+    R' = I2/(sqrt(omega) s) and
+    H' = [c0 int a (a - c0) - int (a - c0)]/(sqrt(omega) s) + int sin(phi) (a - c0)/sqrt(omega), so
+
+        K = E''/R'^2 = n omega^(3/2) s^2 / (2 I2)            (Eq. 32; chain: 4 omega^(3/2)/pi)
+        mu = -H'/R' = [(s - c0 phi0) - c0 (phi0/2 - s c0/2) - s (s^2/2 - c0 + c0^2)] / I2
+                                                             (Eq. 34; chain: 2/pi)
+    """
+    n = _n(lattice)
+    om = mp.mpf(omega)
+    phi0 = _phi0(n)
+    s, c0 = mp.sin(phi0), mp.cos(phi0)
+    if n == 2:
+        c0 = mp.zero
+    I2 = phi0 / 2 - 3 * s * c0 / 2 + c0**2 * phi0
+    K = n * om**1.5 * s**2 / (2 * I2)
+    mu = ((s - c0 * phi0) - c0 * (phi0 / 2 - s * c0 / 2) - s * (s**2 / 2 - c0 + c0**2)) / I2
+    return K, mu
 
 
 def compressed_limit(lattice):
@@ -429,3 +471,26 @@ def area(lattice, omega, q: float, dps: int = DPS):
         I = mp.quad(integrand, points)
         wedge = st.x0 * st.y0 / 2 + st.H * st.x0 / 4 - I + st.B * st.R / 8
         return 2 * n * wedge
+
+
+# ---------------------------------------------------------------------------------------------
+# Line tension from the scaling of the energy with the perimeter
+# ---------------------------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=None)
+def line_tension(st: RefState, dps: int = DPS):
+    """gamma = -dE/dL at fixed spacing (multiplier of the length constraint, Omega = E + gamma L).
+
+    A cell of perimeter 2 pi l is l times a cell of perimeter 2 pi at adhesion omega l^2
+    (bending ~ 1/l, adhesion ~ l), so E_l(R; omega) = E_1(R/l; omega l^2)/l and
+    gamma = -(1/2pi) dE_l/dl at l = 1 = (E + R F - 2 omega dE/domega|_R) / (2 pi),
+    with dE/domega|_R = E_omega - F R_omega (partials at fixed C), by mp.diff in omega.
+    """
+    with mp.workdps(dps):
+        kind, n, p, om = st.kind, st.lattice_n, st.param, st.omega
+        with mp.workdps(DIFF_DPS):
+            E_w = mp.diff(lambda w: _geometry(kind, n, w, p)[3], om)
+            R_w = mp.diff(lambda w: _geometry(kind, n, w, p)[1], om)
+        dE_dw_at_R = E_w - st.F * R_w
+        return (st.E + st.R * st.F - 2 * om * dE_dw_at_R) / (2 * mp.pi)
