@@ -193,6 +193,18 @@ def test_report_is_regenerated_from_the_store_alone(tmp_path, capsys):
     assert main(["study-report", str(tmp_path / "nowhere")]) == 2
 
 
+def test_adhesion_energy_in_physical_units_can_be_swept(tmp_path):
+    example = str(REPO / "studies" / "tissue_chain.yaml")
+    path = _study(tmp_path, protocol=example, vary={"units.adhesion_energy": ["4e-9 J/m^2", "1e-8 J/m^2", "1e-9 J/m^2"]})
+    sweep = run_study(load_study(path), tmp_path / "out", workers=1, progress=False)
+    results = sweep.results
+    # omega = W R^2 / k_b = W * 1e-10 / 2e-19: 2 and 5; 1e-9 J/m^2 gives 0.5 and fails in physical terms
+    assert list(results["omega"].iloc[:2]) == pytest.approx([2.0, 5.0])
+    assert results["youngs_modulus_Pa"].iloc[1] == pytest.approx(results["youngs_modulus"].iloc[1] * 2e-4)
+    assert "adhesion energy 1e-09 J/m² gives omega = 0.5 <= 1" in results["error"].iloc[2]
+    assert (tmp_path / "out" / "figures" / "vs_units_adhesion_energy.png").exists()
+
+
 def test_curves_are_stored_on_request(tmp_path):
     study = load_study(_study(tmp_path, vary={"omega": [2, 4]}, store_curve=True))
     run_study(study, tmp_path / "out", workers=1, progress=False)

@@ -35,13 +35,30 @@ def _store_path(store_or_dir: str | Path) -> Path:
     return path if path.suffix == ".sqlite" else path / STORE_NAME
 
 
+def _numeric(column: pd.Series) -> tuple[pd.Series, str] | None:
+    """A parameter column as numbers, and the unit of the axis: plain numbers, or quantities
+    written with units (``'1e-8 J/m^2'``, e.g. a varied ``units.adhesion_energy``), in SI."""
+    values = pd.to_numeric(column, errors="coerce")
+    if values.notna().all():
+        return values, ""
+    from ..units import UNITS
+
+    try:
+        quantities = [UNITS.Quantity(str(v)).to_base_units() for v in column]
+    except Exception:  # not quantities: a categorical parameter, no x axis
+        return None
+    units = {str(q.units) for q in quantities}
+    if len(units) != 1:
+        return None
+    return pd.Series([float(q.magnitude) for q in quantities], index=column.index), f" [{quantities[0].units:~P}]"
+
+
 def _x_axes(results: pd.DataFrame, dimensions: list[str]) -> list[str]:
     """Numeric varied parameters with more than one value: the x axes of the figures."""
     axes = []
     for name in dimensions:
-        column = results[param_column(name)]
-        values = pd.to_numeric(column, errors="coerce")
-        if values.notna().all() and values.nunique() > 1:
+        numeric = _numeric(results[param_column(name)])
+        if numeric is not None and numeric[0].nunique() > 1:
             axes.append(name)
     return axes
 
@@ -49,6 +66,8 @@ def _x_axes(results: pd.DataFrame, dimensions: list[str]) -> list[str]:
 def _figure(done: pd.DataFrame, x_name: str, dimensions: list[str], path: Path) -> list[str]:
     """One panel per quantity against one parameter; one line per combination of the others."""
     x_col = param_column(x_name)
+    numeric, x_unit = _numeric(done[x_col])
+    done = done.assign(**{x_col: numeric})
     present = [q for q in QUANTITIES if q in done and done[q].notna().any()]
     if not present:
         return []
@@ -70,7 +89,7 @@ def _figure(done: pd.DataFrame, x_name: str, dimensions: list[str], path: Path) 
             label = label if isinstance(label, tuple) else (label,)
             text = ", ".join(_label(c, v) for c, v in zip(others, label)) or None
             ax.plot(pd.to_numeric(rows[x_col]), y, "o-", ms=3, lw=1.2, color=colour, label=text)
-        ax.set_xlabel(x_name)
+        ax.set_xlabel(x_name + x_unit)
         ax.set_title(QUANTITIES[quantity], fontsize=9)
         if logx:
             ax.set_xscale("log")
