@@ -255,11 +255,14 @@ def states_at_spacing(lattice: Lattice | str, adhesion: float, spacing) -> Analy
 
     u = bracketed_newton(residual, np.full_like(r_target, u_fail), np.full_like(r_target, u_top),
                          initial=guess, tol=1e-15, what="spacing -> shape")
-    return states(lattice, adhesion, np.exp(u))
+    u = np.where(r_target >= r_fail, u_fail, u)  # the failure point itself: B = 0 exactly
+    out = states(lattice, adhesion, np.exp(u))
+    contact = np.where(r_target >= r_fail, 0.0, np.maximum(out.contact_length, 0.0))
+    return AnalyticStates(**{**out.__dict__, "contact_length": contact})
 
 
 def outline(lattice: Lattice | str, adhesion: float, shape_parameter: float, points_per_arc: int = 64) -> FloatArray:
-    """Closed cell outline, shape (N, 2), centred on the cell centre, contacts normal to the lattice vectors.
+    """Closed counter-clockwise cell outline, shape (N, 2), centred on the cell, contacts normal to the lattice vectors.
 
     Built from the basic unit of Fig. 3 by the cell's 2n-fold symmetry: the free arc
     centred at angle ``phi0 + 2 j phi0``, contacts with normals at angles ``2 j phi0``.
@@ -284,5 +287,5 @@ def outline(lattice: Lattice | str, adhesion: float, shape_parameter: float, poi
         turn = (g.phi0 - 0.5 * math.pi) - 2.0 * j * g.phi0
         rot = np.array([[math.cos(turn), -math.sin(turn)], [math.sin(turn), math.cos(turn)]])
         pieces.append((sector @ rot.T)[:-1])
-    closed = np.vstack(pieces)
+    closed = np.vstack(pieces)[::-1]  # counter-clockwise: positive enclosed area
     return np.vstack([closed, closed[:1]])
