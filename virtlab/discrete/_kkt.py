@@ -352,6 +352,15 @@ class KKTSystem:
                     top[il] += dp * sigma * 0.5 * _cross(sh, S)
         return float(lam @ bottom), np.concatenate([top, bottom])
 
+    def area_gradients(self, x: np.ndarray, spacing: float) -> np.ndarray:
+        """Rows dA_c/dx per cell."""
+        out = np.zeros((len(self.cluster.cells), self.layout.size))
+        for ci in range(len(self.cluster.cells)):
+            for p, (count, point) in self._area_groups(x, ci, spacing).items():
+                th = self.layout.theta(p)
+                self._area_term(x, p, count, point, np.cos(x[th]), np.sin(x[th]), out[ci], None, 0.0)
+        return out
+
     def area_target_derivative(self) -> np.ndarray:
         """``d(KKT residual)/dA0_c`` summed over cells (all targets move together)."""
         lay = self.layout

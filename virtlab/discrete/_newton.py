@@ -61,6 +61,8 @@ def newton(system: KKTSystem, x: np.ndarray, lam: np.ndarray, spacing: float, *,
     theta_mask = np.zeros(n, dtype=bool)
     for p in range(len(system.cluster.pieces)):
         theta_mask[lay.theta(p)] = True
+    if np.any(x[ell_idx] <= 0):
+        raise SolverError("starting point with a non-positive piece length")
     ev = system.evaluate(x, lam, spacing)
     res_vec = ev.residual
     if not np.all(np.isfinite(res_vec)):

@@ -103,10 +103,11 @@ class _Model:
             r_fail = float(analytic.failure(lat, sc.adhesion).spacing[0])
             r_min = analytic.compressed_limit(lat)
             r_eq = float(analytic.equilibrium(lat, sc.adhesion).spacing[0])
-            if sc.reduced_volume is not None and abs(spacing - r_eq) < 0.05 * (r_fail - r_eq):
-                # at R0 the dp = 0 cell is the rounded polygon, the largest area that fits: the length and
-                # area constraints are degenerate there, so change the area at a spacing in tension
-                r_start = r_eq + 0.1 * (r_fail - r_eq)
+            if sc.reduced_volume is not None:
+                # at R0 and in compression the dp = 0 cell is (close to) the rounded polygon, the largest area
+                # that fits: the length and area constraints are (nearly) degenerate there.  Change the area
+                # at a spacing in tension, then continue in R at fixed area.
+                r_start = max(spacing, r_eq + 0.3 * (r_fail - r_eq))
             r_start = min(max(r_start, r_min + 1e-3 * (r_fail - r_min)), r_fail * (1 - 1e-3))
         x0 = start_vector(self.cluster, self.order, lat, sc.adhesion, r_start, self.initial_shape)
         system = self._system_for(x0, None)
@@ -120,41 +121,47 @@ class _Model:
         return state
 
     def _area_homotopy(self, state: DiscreteState, target: float) -> DiscreteState:
-        """Move the area of every cell from its dp = 0 value to ``target``, with predictor and step control."""
-        sys0 = self.system
+        """Move the area of every cell from its dp = 0 value to ``target``: predictor, Newton, step control.
+
+        Near the largest area that fits (the rounded polygon, close to every dp = 0 cell of the
+        square and hexagon) dp changes very fast with the area (``d dp/dA ~ 1e5``), so the steps
+        are limited by the predicted change of dp as well as by Newton failures.
+        """
+        spacing, cells = state.spacing, self.cells
         x = state.unknowns
-        current = np.array([sys0.cell_area(x, c, state.spacing) for c in range(self.cells)])
-        self.system = sys0.with_areas(current)
-        lay_a = self.system.layout
-        # same multipliers, with dp = 0 inserted before the gauge rows
-        lam_full = np.zeros(lay_a.constraints)
-        lam_full[: lay_a.area_start] = state.multipliers[: lay_a.area_start]
-        lam_full[lay_a.gauge_start :] = state.multipliers[lay_a.area_start :]
-        conv = newton(self.system, x, lam_full, state.spacing, tol=self.tol)
+        start_area = np.array([self.system.cell_area(x, c, spacing) for c in range(cells)])
+        self.system = self.system.with_areas(start_area)
+        lay = self.system.layout
+        lam = np.zeros(lay.constraints)  # dp = 0 inserted before the gauge rows
+        lam[: lay.area_start] = state.multipliers[: lay.area_start]
+        lam[lay.gauge_start :] = state.multipliers[lay.area_start :]
+        conv = newton(self.system, x, lam, spacing, tol=self.tol)
+        n = lay.size
+        dp_rows = slice(n + lay.area_start, n + lay.gauge_start)
         t, h = 0.0, 1.0
-        start_area = current.copy()
         while t < 1.0:
             h = min(h, 1.0 - t)
-            areas = start_area + (t + h) * (target - start_area)
-            dz = conv.sensitivity(self.system.area_target_derivative()) * float(np.mean(target - start_area)) * h
+            direction = conv.sensitivity(self.system.area_target_derivative()) * float(np.mean(target - start_area))
+            dp_now = float(np.max(np.abs(conv.multipliers[lay.area_start : lay.gauge_start])))
+            dp_rate = float(np.max(np.abs(direction[dp_rows])))
+            h = min(h, max(1.0, 0.5 * dp_now) / max(dp_rate, 1e-300))
+            trial_sys = self.system.with_areas(start_area + (t + h) * (target - start_area))
+            z = np.concatenate([conv.unknowns, conv.multipliers]) + h * direction
             try:
-                trial_sys = self.system.with_areas(areas)
-                n = trial_sys.layout.size
-                z = np.concatenate([conv.unknowns, conv.multipliers]) + dz
-                conv_new = newton(trial_sys, z[:n], z[n:], state.spacing, tol=self.tol, max_iter=25)
+                conv_new = newton(trial_sys, z[:n], z[n:], spacing, tol=self.tol, max_iter=25)
             except SolverError:
-                h *= 0.5
-                if h < 1e-4:
+                h *= 0.25
+                if h < 1e-12:
                     raise SolverError(
-                        f"area pi v = {target:.6g} not reached at R = {state.spacing:.6g} "
+                        f"area pi v = {target:.6g} not reached at R = {spacing:.6g} "
                         f"(stalled at {float(np.mean(start_area + t * (target - start_area))):.6g}): "
-                        + self._feasibility_hint(state.spacing),
+                        + self._feasibility_hint(spacing),
                         state=state,
                     ) from None
                 continue
             self.system, conv, t = trial_sys, conv_new, t + h
-            h = min(1.0, 2.0 * h)
-        return self.finish(conv, state.spacing)
+            h = 3.0 * h
+        return self.finish(conv, spacing)
 
     def _feasibility_hint(self, spacing: float) -> str:
         v_max = rounded_polygon_area(self.scene.lattice, spacing) / math.pi
@@ -235,6 +242,9 @@ class _Model:
         sys, lay, cl = self.system, self.system.layout, self.cluster
         x, lam, ev = conv.unknowns, conv.multipliers, conv.evaluation
         n = lay.size
+        lengths = np.array([x[lay.ell(p)] for p in range(len(cl.pieces))])
+        if np.any(lengths <= 0):
+            raise SolverError(f"a piece length is not positive at R = {spacing:.6g} (min {lengths.min():.3e})", state=None)
         d_l_dr, f_r = sys.spacing_derivative(x, lam)
         tangent = conv.sensitivity(f_r)
         stiffness = float(f_r @ tangent)  # d^2E/dR^2 = F_R . dz/dR (d^2L/dR^2 = 0)
