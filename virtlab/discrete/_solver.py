@@ -202,14 +202,14 @@ class _Model:
             step = target - current.spacing
             predicted_contact = current.contact_lengths + step * self._contact_slopes(current)
             if np.min(predicted_contact) <= 0.0:
-                # the contacts vanish before the target: stop at failure
-                r_fail = self._failure_spacing_from(current)
-                if (step > 0 and spacing >= r_fail) or (step < 0 and spacing <= r_fail):
+                # the linearised contacts vanish before the target: locate the failure point accurately
+                fail = self.failure(current)
+                if (step > 0 and spacing >= fail.spacing) or (step < 0 and spacing <= fail.spacing):
                     raise SolverError(
-                        f"contact length reaches zero at R = {r_fail:.10g} before R = {spacing:.10g} (pull-off)",
-                        state=current,
+                        f"contact length reaches zero at R = {fail.spacing:.10g} before R = {spacing:.10g} (pull-off)",
+                        state=fail,
                     )
-                step *= 0.5 * float(np.min(current.contact_lengths / np.maximum(-step * self._contact_slopes(current), 1e-300)))
+                step = 0.5 * (self._failure_spacing_from(current) - current.spacing)
                 target = current.spacing + step
             z = np.concatenate([current.unknowns, current.multipliers]) + step * current.tangent
             try:
