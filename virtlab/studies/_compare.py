@@ -292,7 +292,9 @@ class Fit:
     model_curves : DataFrame
         Dense model curves at the fitted parameters, for overlays (curve data only).
     system : UnitSystem
+        From the protocol's units block (cell size, form; nominal rigidity as the unit).
     measurements : Measurements
+    protocol : Protocol
     notes : tuple of str
         How the uncertainties were obtained, defaults that were used.
     """
@@ -313,7 +315,21 @@ class Fit:
         return float(rows["value"].iloc[0]), float(rows["uncertainty"].iloc[0])
 
 
-def _fit_sample(model: _Model, obs: list[_Observation], omega_guess: float) -> dict[str, Any]:
+@dataclass(frozen=True)
+class _SampleFit:
+    """The optimum of one sample: omega, rigidity ratio, their covariance, the goodness of fit."""
+
+    omega: float
+    ratio: float
+    covariance: np.ndarray  # of (omega, ratio)
+    chi2: float
+    dof: int
+    estimated_errors: dict[str, float]  # kind -> standard deviation estimated from the scatter
+    sigma: np.ndarray  # the error of each observation used in the fit
+    converged: bool
+
+
+def _fit_sample(model: _Model, obs: list[_Observation], omega_guess: float) -> _SampleFit:
     """Weighted least squares in (log(omega - 1), log ratio); covariance from the Jacobian.
 
     Observations without an error share one standard deviation per kind (force, pressure, ...),
@@ -369,8 +385,7 @@ def _fit_sample(model: _Model, obs: list[_Observation], omega_guess: float) -> d
     omega, ratio = 1.0 + math.exp(theta[0]), math.exp(theta[1])
     gradient = np.diag([omega - 1.0, ratio])  # d(omega, ratio)/d(theta)
     cov = gradient @ cov_theta @ gradient.T
-    return {"omega": omega, "ratio": ratio, "cov": cov, "chi2": chi2, "dof": dof, "estimated": estimated,
-            "sigma": sigma, "success": bool(solution.success)}
+    return _SampleFit(omega, ratio, cov, chi2, dof, estimated, sigma, bool(solution.success))
 
 
 def fit_measurements(protocol: Protocol, data: Measurements) -> Fit:
@@ -415,7 +430,7 @@ def fit_measurements(protocol: Protocol, data: Measurements) -> Fit:
             result = _fit_sample(model, obs, protocol.omega[0])
         except SolverError as exc:
             raise SolverError(f"sample {sample}: {exc}") from None
-        omega, ratio, cov = result["omega"], result["ratio"], result["cov"]
+        omega, ratio, cov = result.omega, result.ratio, result.covariance
         rigidity = ratio * nominal_value
         var_omega, var_ratio, cov_or = cov[0, 0], cov[1, 1], cov[0, 1]
         # adhesion energy w = omega * rigidity / R^2: first-order propagation with the covariance
@@ -429,21 +444,21 @@ def fit_measurements(protocol: Protocol, data: Measurements) -> Fit:
         ):
             param_rows.append({"sample": sample, "parameter": name, "value": value,
                                "uncertainty": math.sqrt(variance) if variance >= 0 else math.nan, "unit": unit})
-        param_rows.append({"sample": sample, "parameter": "chi2", "value": result["chi2"], "uncertainty": math.nan, "unit": ""})
-        param_rows.append({"sample": sample, "parameter": "dof", "value": float(result["dof"]), "uncertainty": math.nan, "unit": ""})
+        param_rows.append({"sample": sample, "parameter": "chi2", "value": result.chi2, "uncertainty": math.nan, "unit": ""})
+        param_rows.append({"sample": sample, "parameter": "dof", "value": float(result.dof), "uncertainty": math.nan, "unit": ""})
         predicted = model.predict(omega, ratio, obs)
-        for o, p, s in zip(obs, predicted, result["sigma"]):
+        for o, p, s in zip(obs, predicted, result.sigma):
             comparison_rows.append({"sample": sample, "quantity": o.quantity, "strain": o.strain, "measured": o.value,
                                     "error": o.error, "predicted": float(p), "residual": o.value - float(p),
                                     "normalised_residual": (o.value - float(p)) / s,
                                     "unit": data.units.get(o.quantity, "") if o.quantity in data.units else ""})
         if data.kind == "curve":
             curve_rows.append(_dense_curve(model, sample, omega, ratio, obs))
-        for kind_name, value in result["estimated"].items():
+        for kind_name, value in result.estimated_errors.items():
             unit = {"force": "N", "pressure": "Pa" if system.form == "slab" else "N/m"}.get(kind_name, "")
             notes.append(f"sample {sample}: the file gives no {kind_name} errors; estimated from the scatter of the "
                          f"residuals about the fit: {value:.3g} {unit}".rstrip())
-        if not result["success"]:
+        if not result.converged:
             notes.append(f"sample {sample}: the least-squares fit did not report convergence")
     strain_columns = ("strain", "area_strain") if data.kind == "curve" else ("failure_strain", "failure_area_strain")
     uses_default = any(c in data.table and f"{c}_error" not in data.table for c in strain_columns) and (

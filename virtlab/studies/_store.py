@@ -14,6 +14,7 @@ results and report can be regenerated from the store alone.  ``meta``: the study
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import sqlite3
@@ -150,17 +151,16 @@ class StudyStore:
                 ),
             )
 
+    @contextlib.contextmanager
     def _transaction(self):
-        db = self._db
-
-        class _Tx:
-            def __enter__(self_inner):
-                db.execute("BEGIN IMMEDIATE")
-
-            def __exit__(self_inner, kind, value, tb):
-                db.execute("COMMIT" if kind is None else "ROLLBACK")
-
-        return _Tx()
+        """One write transaction (``BEGIN IMMEDIATE``: the write lock is taken at once)."""
+        self._db.execute("BEGIN IMMEDIATE")
+        try:
+            yield
+        except BaseException:
+            self._db.execute("ROLLBACK")
+            raise
+        self._db.execute("COMMIT")
 
     # -- reading --------------------------------------------------------------------------
     def finished_keys(self, *, include_failed: bool = True) -> set[str]:
