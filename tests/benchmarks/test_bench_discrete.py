@@ -1,0 +1,87 @@
+"""Speed of the discrete solver, timed with pytest-benchmark; asserted figures are ratios in one run.
+
+Targets (docs/discrete_solver.md, Sec. 7): one warm-started relaxation <= 5 ms and a 50-point
+curve with the area constraint <= 1 s at the resolution that meets 1e-10 (25 nodes per
+piece).  Absolute times depend on the machine, so the assertions compare against work done
+in the same test: a warm start must beat a cold start, and the 50-point curve must cost
+less than 50 cold starts.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from virtlab import analytic
+from virtlab.discrete import DiscreteSolver
+from virtlab.scene import Scene
+
+NODES = 25
+OMEGA = 4.0
+AREA = {"chain": (0.9, 1.45, 1.9), "square": (0.98, 1.9, 2.0), "hexagonal": (0.99, 1.96, 2.02)}
+
+
+def _best_of(fn, repeats: int = 5) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def _range(lattice: str) -> tuple[float, float]:
+    r0 = float(analytic.equilibrium(lattice, OMEGA).spacing[0])
+    r_fail = float(analytic.failure(lattice, OMEGA).spacing[0])
+    return r0, r_fail
+
+
+@pytest.mark.benchmark(group="discrete-warm-step")
+@pytest.mark.parametrize("lattice", ["chain", "square", "hexagonal"])
+def test_warm_started_relaxation_beats_a_cold_start(benchmark, lattice):
+    r0, r_fail = _range(lattice)
+    scene = Scene(lattice, OMEGA)
+    solver = DiscreteSolver(NODES, stability=False)
+    solver.relax(scene, [r0])
+    spacing = [r0]
+
+    def warm_step():
+        spacing[0] += 1e-3 * (r_fail - r0)
+        return solver.relax(scene, [spacing[0]])
+
+    benchmark.pedantic(warm_step, rounds=20, iterations=1)
+    warm = _best_of(warm_step, 10)
+    cold = _best_of(lambda: DiscreteSolver(NODES, stability=False).relax(scene, [spacing[0]]), 3)
+    assert warm < 0.8 * cold, (warm, cold)
+
+
+@pytest.mark.benchmark(group="discrete-area-curve")
+@pytest.mark.parametrize("lattice", ["chain", "square", "hexagonal"])
+def test_fifty_point_curve_with_fixed_area(benchmark, lattice):
+    volume, r_start, r_end = AREA[lattice]
+    scene = Scene(lattice, OMEGA, volume)
+    spacings = np.linspace(r_start, r_end, 50)
+
+    def curve():
+        return DiscreteSolver(NODES, stability=False).relax(scene, spacings)
+
+    states = benchmark.pedantic(curve, rounds=2, iterations=1)
+    assert len(states) == 50 and np.all(np.isfinite(states.pressure_difference))
+    whole = _best_of(curve, 1)
+    single = _best_of(lambda: DiscreteSolver(NODES, stability=False).relax(scene, spacings[:1]), 2)
+    # continuation: 50 points cost far less than 50 independent starts
+    assert whole < 0.5 * 50 * single, (whole, single)
+
+
+@pytest.mark.benchmark(group="discrete-stability")
+def test_stability_eigenvalue_costs_less_than_the_relaxation_twice(benchmark):
+    r0, r_fail = _range("square")
+    scene = Scene("square", OMEGA)
+    spacings = np.linspace(r0, r0 + 0.5 * (r_fail - r0), 20)
+    with_eig = benchmark.pedantic(lambda: DiscreteSolver(NODES, stability=True).relax(scene, spacings), rounds=2, iterations=1)
+    assert with_eig.min_eigenvalue is not None
+    t_with = _best_of(lambda: DiscreteSolver(NODES, stability=True).relax(scene, spacings), 2)
+    t_without = _best_of(lambda: DiscreteSolver(NODES, stability=False).relax(scene, spacings), 2)
+    assert t_with < 3.0 * t_without, (t_with, t_without)
