@@ -18,6 +18,7 @@ import yaml
 from virtlab.cli import main
 from virtlab.errors import InputError
 from virtlab.studies import StudyStore, expand_values, load_study, run_study, write_study_report
+from virtlab.studies._sweep import run_point as _real_run_point
 
 REPO = Path(__file__).resolve().parents[1]
 CHAIN = str(REPO / "protocols" / "bead_tension.yaml")
@@ -159,6 +160,33 @@ def test_killed_sweep_loses_no_finished_point_and_recomputes_none(tmp_path):
     assert (after["run_count"] == 1).all()  # no point ran twice
     kept = after.set_index("key").loc[sorted(finished_before), "finished_at"]
     assert (kept == before.set_index("key").loc[sorted(finished_before), "finished_at"]).all()
+
+
+def _run_point_killing_one_worker(point, store_curve=False):
+    """The first call kills its worker process (as the OOM killer would); later calls run the point."""
+    marker = Path(os.environ["VIRTLAB_TEST_KILL_MARKER"])
+    try:
+        marker.touch(exist_ok=False)
+    except FileExistsError:
+        return _real_run_point(point, store_curve)
+    os._exit(9)
+
+
+def test_a_killed_worker_process_loses_no_point(tmp_path, monkeypatch):
+    import multiprocessing
+
+    from virtlab.studies import _sweep
+
+    if multiprocessing.get_start_method() != "fork":
+        pytest.skip("the replaced point runner reaches the workers only when they are forked")
+    monkeypatch.setenv("VIRTLAB_TEST_KILL_MARKER", str(tmp_path / "killed"))
+    monkeypatch.setattr(_sweep, "run_point", _run_point_killing_one_worker)
+    study = load_study(_study(tmp_path, vary={"omega": {"geomspace": [1.1, 50, 30]}}))
+    sweep = run_study(study, tmp_path / "out", workers=2, progress=False, export=False)
+    assert (tmp_path / "killed").exists()
+    assert (sweep.computed, sweep.failed) == (30, 0)
+    with StudyStore(tmp_path / "out") as store:
+        assert (store.points()["run_count"] == 1).all()
 
 
 def test_ctrl_c_stops_the_sweep_keeping_what_finished(tmp_path):
