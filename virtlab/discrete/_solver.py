@@ -526,20 +526,28 @@ def _centroid(pts: np.ndarray) -> np.ndarray:
 def choose_resolution(scene: Scene, tolerance: float = 1e-10, candidates: tuple[int, ...] = (9, 13, 17, 25, 33, 49, 65)) -> int:
     """The smallest nodes_per_piece whose energy and force agree with the next finer one to ``tolerance``.
 
-    Compares N and the next candidate (about 1.5 N) at the dp = 0 equilibrium spacing of the
-    lattice (or the area-constrained start there): with spectral convergence the finer one is
-    far more accurate, so the difference estimates the error of the coarser.
+    Compares each candidate with the next (about 1.5 N) at two spacings, one stretched and one
+    compressed (at R0 itself the dp = 0 cell has circular arcs, which every N represents
+    exactly).  With spectral convergence the finer one is far more accurate, so the difference
+    estimates the error of the coarser.  Energies relative to ``max(|E|, 1)``.
     """
-    spacing = float(analytic.equilibrium(scene.lattice, scene.adhesion).spacing[0])
+    lat = scene.lattice
+    r0 = float(analytic.equilibrium(lat, scene.adhesion).spacing[0])
+    r_fail = float(analytic.failure(lat, scene.adhesion).spacing[0])
+    r_min = analytic.compressed_limit(lat)
+    spacings = [r0 - 0.3 * (r0 - r_min), r0 + 0.6 * (r_fail - r0)]
     if scene.reduced_volume is not None:
-        spacing = max(spacing, DiscreteSolver(17).compressed_limit(scene) + 0.05)
+        low = DiscreteSolver(17).compressed_limit(scene)
+        spacings = [max(low + 0.05, r0 + 0.1 * (r_fail - r0)), max(low + 0.1, r0 + 0.3 * (r_fail - r0))]
     previous = None
     for nodes in candidates:
-        st = DiscreteSolver(nodes, stability=False).relax_states(scene, [spacing])[0]
+        states = DiscreteSolver(nodes, tolerance=min(1e-10, tolerance), stability=False).relax_states(scene, spacings)
         if previous is not None:
-            scale_e = max(1.0, abs(st.energy))
-            scale_f = max(1.0, abs(st.force))
-            if abs(previous[1].energy - st.energy) <= tolerance * scale_e and abs(previous[1].force - st.force) <= tolerance * scale_f:
+            ok = all(
+                abs(a.energy - b.energy) <= tolerance * max(1.0, abs(b.energy)) and abs(a.force - b.force) <= tolerance * max(1.0, abs(b.force))
+                for a, b in zip(previous[1], states)
+            )
+            if ok:
                 return previous[0]
-        previous = (nodes, st)
+        previous = (nodes, states)
     return candidates[-1]

@@ -1,0 +1,131 @@
+"""Speed against accuracy of the discrete solver, with the exact analytic cell as the reference.
+
+``write_speed_vs_error(out_dir)`` relaxes a 20-point curve (from the compressed side of R0 to
+90 % of the way to failure, omega = 4, dp = 0) at several resolutions per lattice, and writes
+
+* ``table.csv``          one row per (lattice, nodes_per_piece): errors and wall times
+* ``speed_vs_error.png`` log-log error against wall time per relaxed state, energy and force
+* ``README.md``          the table in markdown, with how it was measured
+
+Errors: energy relative to ``max(|E|, kappa)`` and absolute force ``dE/dR``, maximum over the
+curve, against :func:`virtlab.analytic.states_at_spacing` (exact to ~1e-15).
+"""
+
+from __future__ import annotations
+
+import pathlib
+import time
+
+import numpy as np
+import pandas as pd
+
+from . import analytic
+from .discrete import DiscreteSolver
+from .scene import Scene
+
+RESOLUTIONS = (9, 13, 17, 25, 33, 49, 65)
+OMEGA = 4.0
+POINTS = 20
+
+
+def _spacings(lattice: str) -> np.ndarray:
+    r0 = float(analytic.equilibrium(lattice, OMEGA).spacing[0])
+    r_fail = float(analytic.failure(lattice, OMEGA).spacing[0])
+    r_min = analytic.compressed_limit(lattice)
+    return np.linspace(r0 - 0.3 * (r0 - r_min), r0 + 0.9 * (r_fail - r0), POINTS)
+
+
+def measure(lattices=("chain", "square", "hexagonal"), resolutions=RESOLUTIONS) -> pd.DataFrame:
+    """The speed-versus-error table (no files)."""
+    rows = []
+    for lattice in lattices:
+        spacings = _spacings(lattice)
+        scene = Scene(lattice, OMEGA)
+        start = time.perf_counter()
+        for _ in range(20):
+            ref = analytic.states_at_spacing(lattice, OMEGA, spacings)
+        analytic_time = (time.perf_counter() - start) / (20 * POINTS)
+        for nodes in resolutions:
+            solver = DiscreteSolver(nodes, tolerance=1e-11, stability=False)
+            start = time.perf_counter()
+            got = solver.relax(scene, spacings)
+            first = time.perf_counter() - start
+            # warm: continue along the same curve shifted by a small amount
+            start = time.perf_counter()
+            solver.relax(scene, spacings[::-1] * (1 - 1e-4))
+            warm = (time.perf_counter() - start) / POINTS
+            energy_error = np.max(np.abs(got.energy - ref.energy) / np.maximum(np.abs(ref.energy), 1.0))
+            force_error = np.max(np.abs(got.force - ref.force))
+            stiffness_error = np.max(np.abs(got.stiffness - ref.stiffness) / np.abs(ref.stiffness))
+            rows.append(
+                {
+                    "lattice": lattice,
+                    "nodes_per_piece": nodes,
+                    "energy_error": float(energy_error),
+                    "force_error": float(force_error),
+                    "stiffness_error": float(stiffness_error),
+                    "seconds_per_state_warm": warm,
+                    "seconds_first_curve": first,
+                    "analytic_seconds_per_state": analytic_time,
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def _markdown(table: pd.DataFrame) -> str:
+    cols = ["lattice", "nodes_per_piece", "energy_error", "force_error", "stiffness_error", "seconds_per_state_warm"]
+    head = "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols) + "\n"
+    body = ""
+    for _, row in table[cols].iterrows():
+        cells = [str(row["lattice"]), str(int(row["nodes_per_piece"]))]
+        cells += [f"{row[c]:.2e}" for c in cols[2:5]]
+        cells.append(f"{1e3 * row['seconds_per_state_warm']:.2f} ms")
+        body += "| " + " | ".join(cells) + " |\n"
+    return head + body
+
+
+def write_speed_vs_error(out_dir: pathlib.Path, lattices=("chain", "square", "hexagonal"), *, resolutions=RESOLUTIONS) -> pd.DataFrame:
+    """Measure, then write ``table.csv``, ``speed_vs_error.png`` and ``README.md`` into ``out_dir``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = pathlib.Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    table = measure(tuple(lattices), tuple(resolutions))
+    table.to_csv(out_dir / "table.csv", index=False)
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharex=True)
+    floor = 1e-16
+    for lattice, group in table.groupby("lattice", sort=False):
+        for ax, key in zip(axes, ("energy_error", "force_error")):
+            line = ax.loglog(group["seconds_per_state_warm"] * 1e3, np.maximum(group[key], floor), "o-", label=lattice)[0]
+            for _, row in group.iterrows():
+                ax.annotate(str(int(row["nodes_per_piece"])), (row["seconds_per_state_warm"] * 1e3, max(row[key], floor)), fontsize=7, color=line.get_color())
+    analytic_ms = 1e3 * float(table["analytic_seconds_per_state"].mean())
+    for ax in axes:
+        ax.axvline(analytic_ms, color="k", ls="--", lw=0.8, label=f"analytic cell (reference), {analytic_ms:.3f} ms")
+    for ax, title in zip(axes, ("energy, relative to max(|E|, 1)", "force dE/dR, absolute")):
+        ax.set_xlabel("wall time per warm-started state [ms]")
+        ax.set_ylabel("error against the analytic cell")
+        ax.set_title(title)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+    fig.suptitle(f"discrete solver, omega = {OMEGA:g}, dp = 0 (labels: nodes per piece)")
+    fig.tight_layout()
+    fig.savefig(out_dir / "speed_vs_error.png", dpi=120)
+    plt.close(fig)
+
+    text = (
+        "# Discrete solver: speed against error\n\n"
+        f"{POINTS}-point curves at omega = {OMEGA:g}, dp = 0, from 30 % of the way to the compressed limit "
+        "to 90 % of the way to failure; errors are maxima over the curve against the exact analytic cell "
+        "(energy relative to max(|E|, 1), force absolute, stiffness relative).  Times are per state of a "
+        "warm-started sequence, on one BLAS thread; the analytic cell takes "
+        f"{1e3 * float(table['analytic_seconds_per_state'].mean()):.3f} ms per state.\n\n"
+        + _markdown(table)
+        + "\n![speed vs error](speed_vs_error.png)\n"
+    )
+    (out_dir / "README.md").write_text(text)
+    return table
