@@ -130,7 +130,9 @@ class Protocol:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Protocol":
-        clean = _schema.validate(data)
+        from ..units import resolve_omega  # omega may follow from a physical adhesion energy
+
+        clean = _schema.validate(resolve_omega(data))
         kind_cls = _KINDS[clean["protocol"]]
         return kind_cls(
             name=clean["name"],

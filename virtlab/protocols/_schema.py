@@ -74,15 +74,20 @@ def apply_overrides(data: dict[str, Any], overrides: list[str] | tuple[str, ...]
             value = yaml.safe_load(raw) if raw.strip() else None
         except yaml.YAMLError:
             raise InputError(f"--set {key}", f"value {raw!r} is not a number, list or string") from None
-        parts = key.split(".")
-        target = data
-        for part in parts[:-1]:
-            node = target.setdefault(part, {})
-            if not isinstance(node, dict):
-                raise InputError(f"--set {key}", f"{part!r} is not a section")
-            target = node
-        target[parts[-1]] = value
+        set_dotted(data, key, value, field=f"--set {key}")
     return data
+
+
+def set_dotted(data: dict[str, Any], key: str, value: Any, *, field: str) -> None:
+    """Set ``data["a"]["b"] = value`` for ``key = "a.b"``, creating sections as needed (in place)."""
+    parts = key.split(".")
+    target = data
+    for part in parts[:-1]:
+        node = target.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise InputError(field, f"{part!r} is not a section of the protocol")
+        target = node
+    target[parts[-1]] = value
 
 
 def _number(field: str, value: Any, *, allow_failure: bool = False) -> float | str:

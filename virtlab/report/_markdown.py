@@ -153,6 +153,10 @@ def render(result: Result, figures: dict[str, str], dense_note: str | None, othe
         _table(result.summary),
         "",
     ]
+    if p.units is not None:
+        from ..units import unit_system
+
+        parts += ["## Physical units", "", unit_system(p.units).describe(), ""]
     if result.notes:
         parts += ["### Where the curves end", ""] + [f"- {note}" for note in result.notes] + [""]
     parts += ["## The paper's values beside virtlab's", "", _paper_comparison(result, other), ""]

@@ -231,16 +231,9 @@ def _with_overrides(raw: dict[str, Any], overrides: dict[str, Any], *, field: st
             raise InputError(field, f"keys must be dotted protocol fields, got {key!r}")
         _check_key(field, key)
         items.append((key, value))
-    out = _schema.apply_overrides(raw, [])
+    out = _schema.apply_overrides(raw, [])  # a deep copy
     for key, value in items:
-        parts = key.split(".")
-        target = out
-        for part in parts[:-1]:
-            node = target.setdefault(part, {})
-            if not isinstance(node, dict):
-                raise InputError(f"{field}.{key}", f"{part!r} is not a section of the protocol")
-            target = node
-        target[parts[-1]] = value
+        _schema.set_dotted(out, key, value, field=f"{field}.{key}")
     return out
 
 
