@@ -136,3 +136,27 @@ def test_two_cells_per_period_stay_identical_at_zero_pressure():
 def test_failure_of_the_solver_is_loud_not_nan():
     with pytest.raises(SolverError):
         DiscreteSolver(17).relax(Scene("chain", 4.0), [float("nan")])
+
+
+@pytest.mark.parametrize("volume", [0.9, 0.98])
+def test_energy_tends_to_the_stadium_at_the_feasibility_edge(volume):
+    """Paper Eqs. Rs, ET1: at R_s = 2 - 2 sqrt(1 - v) the stadium is the only curve, E_t = pi/v + pi (1/v - omega) sqrt(1 - v)."""
+    omega = 4.0
+    r_s = 2.0 - 2.0 * math.sqrt(1.0 - volume)
+    e_stadium = math.pi / volume + math.pi * (1.0 / volume - omega) * math.sqrt(1.0 - volume)
+    solver = DiscreteSolver(33, stability=False)
+    gaps = [e_stadium - solver.relax_states(Scene("chain", omega, volume), [r_s + d])[0].energy for d in (1e-3, 1e-4, 1e-5)]
+    assert all(g > 0 for g in gaps)  # the relaxed cell beats the stadium once there is room
+    assert gaps[0] > gaps[1] > gaps[2]  # and tends to it at the edge
+    assert gaps[2] < 0.06
+
+
+def test_force_free_spacing_with_fixed_area():
+    solver = DiscreteSolver(33)
+    scene = Scene("chain", 4.0, 0.98)
+    eq = solver.equilibrium_state(scene)
+    assert abs(eq.force) < 1e-9
+    assert eq.spacing > solver.compressed_limit(scene)
+    near = solver.relax_states(scene, [eq.spacing - 1e-3, eq.spacing + 1e-3])
+    assert near[0].energy > eq.energy and near[1].energy > eq.energy  # a minimum in R (stiffness > 0)
+    assert eq.stiffness > 0 and eq.min_eigenvalue > 0

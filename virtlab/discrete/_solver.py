@@ -107,7 +107,7 @@ class _Model:
                 # at R0 and in compression the dp = 0 cell is (close to) the rounded polygon, the largest area
                 # that fits: the length and area constraints are (nearly) degenerate there.  Change the area
                 # at a spacing in tension, then continue in R at fixed area.
-                r_start = max(spacing, r_eq + 0.3 * (r_fail - r_eq))
+                r_start = max(spacing, r_eq + 0.3 * (r_fail - r_eq), self._feasible_start(r_fail))
             r_start = min(max(r_start, r_min + 1e-3 * (r_fail - r_min)), r_fail * (1 - 1e-3))
         x0 = start_vector(self.cluster, self.order, lat, sc.adhesion, r_start, self.initial_shape)
         system = self._system_for(x0, None)
@@ -162,6 +162,14 @@ class _Model:
             self.system, conv, t = trial_sys, conv_new, t + h
             h = 3.0 * h
         return self.finish(conv, spacing)
+
+    def _feasible_start(self, r_fail: float) -> float:
+        """A spacing where the target area is comfortably feasible: 30 % of the way from the limit to min(R_fail, 2)."""
+        lat, v = self.scene.lattice, self.scene.reduced_volume
+        f = lambda r: rounded_polygon_area(lat, r) / math.pi - v  # noqa: E731
+        low = analytic.compressed_limit(lat) + 1e-12
+        limit = low if f(low) >= 0 else float(brentq(f, low, 2.0, xtol=1e-14))
+        return limit + 0.3 * (min(r_fail, 2.0) - limit)
 
     def _feasibility_hint(self, spacing: float) -> str:
         v_max = rounded_polygon_area(self.scene.lattice, spacing) / math.pi
@@ -243,8 +251,8 @@ class _Model:
         x, lam, ev = conv.unknowns, conv.multipliers, conv.evaluation
         n = lay.size
         lengths = np.array([x[lay.ell(p)] for p in range(len(cl.pieces))])
-        if np.any(lengths <= 0):
-            raise SolverError(f"a piece length is not positive at R = {spacing:.6g} (min {lengths.min():.3e})", state=None)
+        if np.any(lengths <= 1e-12):
+            raise SolverError(f"a piece length vanished at R = {spacing:.6g} (min {lengths.min():.3e})", state=None)
         d_l_dr, f_r = sys.spacing_derivative(x, lam)
         tangent = conv.sensitivity(f_r)
         stiffness = float(f_r @ tangent)  # d^2E/dR^2 = F_R . dz/dR (d^2L/dR^2 = 0)
@@ -362,11 +370,52 @@ class _Model:
                     contact_lengths=np.where(b + slopes * dr < 1e-9, 0.0, b + slopes * dr),
                 )
             # aim at a tenth of the current contact length: geometric approach, Newton-fast near 0
-            target_b = 0.1 * float(np.min(b)) if float(np.min(b)) > 1e-3 else 1e-9
+            target_b = 0.05 * float(np.min(b))
             i = int(np.argmin(b))
             r_next = current.spacing + (target_b - b[i]) / slopes[i]
-            current = self.advance(current, r_next)
+            try:
+                current = self.advance(current, r_next)
+            except SolverError as err:
+                # B(R) bends down faster than its tangent: the continuation met the failure point first
+                if isinstance(err.state, DiscreteState) and err.state.contact_length == 0.0:
+                    return err.state
+                raise
         raise SolverError("failure point not reached", state=current)
+
+    def force_sign_changes(self, failure: DiscreteState, limit: float, points: int = 24) -> list:
+        """Consecutive states of opposite force, continuing from failure towards the compressed limit."""
+        grid = limit + (failure.spacing - limit) * np.linspace(0.98, 0.02, points)
+        pairs, previous = [], None
+        current = failure
+        for r in grid:
+            try:
+                current = self.advance(current, float(r))
+            except SolverError:
+                break  # the branch ends (fold or degenerate constraints): scan what was reached
+            if previous is not None and np.sign(previous.force) != np.sign(current.force):
+                pairs.append((previous, current))
+            previous = current
+        return pairs
+
+    def refine_root(self, a: DiscreteState, b: DiscreteState) -> DiscreteState:
+        """F(R) = 0 between two states of opposite force: Newton on R, bisection when it leaves the bracket."""
+        lo, hi = (a, b) if a.spacing < b.spacing else (b, a)
+        current = a if abs(a.force) < abs(b.force) else b
+        for _ in range(60):
+            if abs(current.force) <= 1e-12 * max(1.0, abs(current.stiffness)):
+                return current
+            r_new = current.spacing - current.force / current.stiffness if current.stiffness != 0 else np.nan
+            if not (lo.spacing < r_new < hi.spacing):
+                r_new = 0.5 * (lo.spacing + hi.spacing)
+            nearest = lo if abs(r_new - lo.spacing) < abs(r_new - hi.spacing) else hi
+            current = self.advance(current if abs(current.spacing - r_new) < abs(nearest.spacing - r_new) else nearest, float(r_new))
+            if np.sign(current.force) == np.sign(lo.force):
+                lo = current
+            else:
+                hi = current
+            if hi.spacing - lo.spacing <= 1e-14 * hi.spacing:
+                return current
+        raise SolverError("force-free spacing not found in its bracket", state=current)
 
     def equilibrium(self, state: DiscreteState) -> DiscreteState:
         """Newton on R for F(R) = 0 (F = dE/dR, F' = d^2E/dR^2 from the sensitivity)."""
@@ -473,21 +522,38 @@ class DiscreteSolver:
 
     @one_thread
     def equilibrium_state(self, scene: Scene) -> DiscreteState:
-        guess = float(analytic.equilibrium(scene.lattice, scene.adhesion).spacing[0])
-        if scene.reduced_volume is not None:
-            guess = max(guess, self.compressed_limit(scene) + 0.05)
+        """The force-free state.  dp = 0: Newton on R from the analytic R0.
+
+        With an area: F(R) is scanned along the branch (from tension towards the compressed
+        limit, by continuation), each sign change is refined by a safeguarded Newton on R, and the
+        root with positive stiffness and lowest energy is returned (else the lowest-energy root;
+        its stiffness then says it is unstable in R).
+        """
         model, _ = self._model(scene)
-        start = self.relax_states(scene, [guess])[0]
-        return model.equilibrium(start)
+        if scene.reduced_volume is None:
+            guess = float(analytic.equilibrium(scene.lattice, scene.adhesion).spacing[0])
+            return model.equilibrium(self.relax_states(scene, [guess])[0])
+        roots = [model.refine_root(a, b) for a, b in model.force_sign_changes(self.failure_state(scene), self.compressed_limit(scene))]
+        if not roots:
+            raise SolverError(
+                f"no force-free spacing on the {scene.lattice.name} branch at omega = {scene.adhesion:g}, v = {scene.reduced_volume:g}: "
+                "F = dE/dR keeps one sign between the compressed limit and failure"
+            )
+        stable = [r for r in roots if r.stiffness > 0]
+        return min(stable or roots, key=lambda r: r.energy)
 
     def equilibrium(self, scene: Scene) -> CellStates:
         return _states_table([self.equilibrium_state(scene)])
 
     @one_thread
     def failure_state(self, scene: Scene) -> DiscreteState:
-        eq = self.equilibrium_state(scene)
+        """The contact length reaches zero in tension: Newton on R for B(R) = 0 from a stretched state."""
         model, _ = self._model(scene)
-        return model.failure(eq)
+        lat, w = scene.lattice, scene.adhesion
+        r0 = float(analytic.equilibrium(lat, w).spacing[0])
+        r_fail = float(analytic.failure(lat, w).spacing[0])
+        start = r0 if scene.reduced_volume is None else max(r0 + 0.3 * (r_fail - r0), model._feasible_start(r_fail))
+        return model.failure(self.relax_states(scene, [start])[0])
 
     def failure(self, scene: Scene) -> CellStates:
         return _states_table([self.failure_state(scene)])
