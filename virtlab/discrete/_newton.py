@@ -107,6 +107,18 @@ def newton(system: KKTSystem, x: np.ndarray, lam: np.ndarray, spacing: float, *,
     raise SolverError(f"Newton did not converge in {max_iter} iterations", residual=res)
 
 
+def constrained_min_eigenpair(ev: Evaluation, metric: np.ndarray) -> tuple[float, np.ndarray]:
+    """The smallest eigenvalue of :func:`constrained_min_eigenvalue` and its mode in x (G-normalised)."""
+    jac = ev.jacobian
+    m = jac.shape[0]
+    q, _ = np.linalg.qr(jac.T, mode="complete")
+    z = q[:, m:]
+    reduced = z.T @ ev.hessian @ z
+    gram = z.T @ (metric[:, None] * z)
+    values, vectors = sla.eigh(0.5 * (reduced + reduced.T), 0.5 * (gram + gram.T), subset_by_index=[0, 0])
+    return float(values[0]), z @ vectors[:, 0]
+
+
 def constrained_min_eigenvalue(ev: Evaluation, metric: np.ndarray) -> float:
     """Smallest eigenvalue of the Lagrangian's Hessian on the null space of the constraint Jacobian.
 
