@@ -160,3 +160,10 @@ def test_force_free_spacing_with_fixed_area():
     near = solver.relax_states(scene, [eq.spacing - 1e-3, eq.spacing + 1e-3])
     assert near[0].energy > eq.energy and near[1].energy > eq.energy  # a minimum in R (stiffness > 0)
     assert eq.stiffness > 0 and eq.min_eigenvalue > 0
+
+
+def test_relaxing_at_the_failure_spacing_returns_the_failure_state():
+    r_fail = float(analytic.failure("square", 4.0).spacing[0])
+    got = DiscreteSolver(33, stability=False).relax(Scene("square", 4.0), [1.9, r_fail])
+    assert got.contact_length[-1] == 0.0
+    assert abs(got.energy[-1] - analytic.failure("square", 4.0).energy[0]) < 1e-9

@@ -212,6 +212,8 @@ class _Model:
             if np.min(predicted_contact) <= 0.0:
                 # the linearised contacts vanish before the target: locate the failure point accurately
                 fail = self.failure(current)
+                if abs(spacing - fail.spacing) <= 1e-9 * fail.spacing:
+                    return fail  # asked for the failure point itself (B = 0)
                 if (step > 0 and spacing >= fail.spacing) or (step < 0 and spacing <= fail.spacing):
                     raise SolverError(
                         f"contact length reaches zero at R = {fail.spacing:.10g} before R = {spacing:.10g} (pull-off)",
