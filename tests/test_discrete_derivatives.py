@@ -98,3 +98,30 @@ def test_pressure_difference_is_minus_the_area_derivative_of_the_energy(lattice,
         energies.append(DiscreteSolver(25, tolerance=1e-12, stability=False).relax_states(Scene(lattice, 4.0, v), [spacing])[0])
     fd = -(energies[2].energy - energies[0].energy) / (2 * math.pi * dv)
     assert abs(energies[1].pressure_difference[0] - fd) < 1e-5 * (1 + abs(fd))
+
+
+@pytest.mark.parametrize("lattice", ["chain", "square", "hexagonal"])
+def test_reduced_domain_derivatives_are_exact(lattice):
+    from virtlab.discrete._symmetric import UnitSystem
+    from virtlab.lattice import get_lattice
+
+    rng = np.random.default_rng(3)
+    system = UnitSystem(get_lattice(lattice), 6, 3.0, 2.0)
+    lay = system.layout
+    x = rng.normal(size=lay.size)
+    x[lay.ell(0)], x[lay.ell(1)] = 1.2, 0.7
+    lam = rng.normal(size=lay.constraints)
+    spacing, h = 1.3, 1e-6
+    ev = system.evaluate(x, lam, spacing)
+    eye = np.eye(lay.size)
+    fd_grad = np.array([(_lagrangian(system, x + h * e, lam, spacing) - _lagrangian(system, x - h * e, lam, spacing)) / (2 * h) for e in eye])
+    fd_hess = np.array([(system.evaluate(x + h * e, lam, spacing).gradient - system.evaluate(x - h * e, lam, spacing).gradient) / (2 * h) for e in eye]).T
+    fd_jac = np.array([(system.evaluate(x + h * e, lam, spacing).constraints - system.evaluate(x - h * e, lam, spacing).constraints) / (2 * h) for e in eye]).T
+    assert np.abs(fd_grad - ev.gradient).max() < 1e-6 * (1 + np.abs(ev.gradient).max())
+    assert np.abs(fd_hess - ev.hessian).max() < 1e-6 * (1 + np.abs(ev.hessian).max())
+    assert np.abs(fd_jac - ev.jacobian).max() < 1e-7 * (1 + np.abs(ev.jacobian).max())
+    d_l, f_r = system.spacing_derivative(x, lam)
+    fd_l = (_lagrangian(system, x, lam, spacing + h) - _lagrangian(system, x, lam, spacing - h)) / (2 * h)
+    fd_r = (system.evaluate(x, lam, spacing + h).residual - system.evaluate(x, lam, spacing - h).residual) / (2 * h)
+    assert abs(d_l - fd_l) < 1e-6 * (1 + abs(d_l))
+    assert np.abs(f_r - fd_r).max() < 1e-6 * (1 + np.abs(f_r).max())

@@ -22,6 +22,7 @@ from ..types import FloatArray
 from ._graph import Cluster, periodic_lattice
 from ._initial import rounded_polygon_area, start_vector
 from ._kkt import KKTSystem, Layout
+from ._symmetric import UNIT_CLUSTER, UnitSystem
 from ._threads import one_thread
 from ._newton import Converged, constrained_min_eigenvalue, constraint_rank_margin, initial_multipliers, newton
 
@@ -89,6 +90,12 @@ class _Model:
         self.system: KKTSystem | None = None
 
     # -- building ---------------------------------------------------------------------------
+    def _initial(self, spacing: float):
+        """Starting unknowns at ``spacing`` and the dp = 0 system."""
+        sc = self.scene
+        x0 = start_vector(self.cluster, self.order, sc.lattice, sc.adhesion, spacing, self.initial_shape)
+        return x0, self._system_for(x0, None)
+
     def _system_for(self, x: np.ndarray, areas) -> KKTSystem:
         offsets = KKTSystem.tangent_offsets_from(self.cluster, self.order, x)
         pinned = x[Layout(self.cluster, self.order, False).junction(0)].copy()
@@ -109,8 +116,7 @@ class _Model:
                 # at a spacing in tension, then continue in R at fixed area.
                 r_start = max(spacing, r_eq + 0.3 * (r_fail - r_eq), self._feasible_start(r_fail))
             r_start = min(max(r_start, r_min + 1e-3 * (r_fail - r_min)), r_fail * (1 - 1e-3))
-        x0 = start_vector(self.cluster, self.order, lat, sc.adhesion, r_start, self.initial_shape)
-        system = self._system_for(x0, None)
+        x0, system = self._initial(r_start)
         self.system = system
         conv = newton(system, x0, initial_multipliers(system, x0, r_start), r_start, tol=self.tol)
         state = self.finish(conv, r_start)
@@ -433,6 +439,79 @@ class _Model:
         raise SolverError("equilibrium spacing not found", state=current)
 
 
+class _UnitModel(_Model):
+    """The symmetry-reduced domain (:mod:`._symmetric`): same continuation, smaller KKT system."""
+
+    def __init__(self, scene: Scene, order: int, tol: float, stability: bool, cells_per_period: int, initial_shape: str):
+        super().__init__(scene, order, tol, stability, 1, initial_shape)
+        self.cluster = UNIT_CLUSTER
+        self.cells = 1
+
+    def _initial(self, spacing: float):
+        sc = self.scene
+        full = periodic_lattice(sc.lattice)
+        x_full = start_vector(full, self.order, sc.lattice, sc.adhesion, spacing, self.initial_shape)
+        lay_full = Layout(full, self.order, False)
+        # contact 0 and the free arc after it (traversal 1 of the cell), cut at their midpoints
+        system = UnitSystem(sc.lattice, self.order, sc.adhesion)
+        lay = system.layout
+        spec = system.spec
+        first_half = spec.interpolation(0.5 * spec.nodes)
+        second_half = spec.interpolation(0.5 + 0.5 * spec.nodes)
+        arc = full.cells[0][1].piece
+        x = np.zeros(lay.size)
+        x[lay.theta(0)] = second_half @ x_full[lay_full.theta(0)]
+        x[lay.ell(0)] = 0.5 * x_full[lay_full.ell(0)]
+        x[lay.theta(1)] = first_half @ x_full[lay_full.theta(arc)]
+        x[lay.ell(1)] = 0.5 * x_full[lay_full.ell(arc)]
+        x[lay.junction] = x_full[lay_full.junction(full.pieces[0].end)]
+        return x, system
+
+    def _contact_slopes(self, state: DiscreteState) -> np.ndarray:
+        return np.array([2.0 * state.tangent[self.system.layout.ell(0)]])
+
+    def finish(self, conv: Converged, spacing: float) -> DiscreteState:
+        sys, lay = self.system, self.system.layout
+        x, lam, ev = conv.unknowns, conv.multipliers, conv.evaluation
+        if min(x[lay.ell(0)], x[lay.ell(1)]) <= 1e-12:
+            raise SolverError(f"a piece length vanished at R = {spacing:.6g}")
+        d_l_dr, f_r = sys.spacing_derivative(x, lam)
+        tangent = conv.sensitivity(f_r)
+        if sys.areas is not None and constraint_rank_margin(ev) < 1e-9:
+            raise SolverError(
+                f"the length and area constraints are degenerate at R = {spacing:.6g}: the pressure difference is "
+                "undetermined (" + self._feasibility_hint(spacing) + ")"
+            )
+        height, grad_h = sys.height(x)
+        pts = sys.unit_points(x, spacing)[: lay.nodes]
+        chord = pts[-1] - pts[0]
+        normal = np.array([-chord[1], chord[0]]) / np.linalg.norm(chord)
+        return DiscreteState(
+            spacing=float(spacing),
+            energy=ev.energy,
+            force=d_l_dr,
+            stiffness=float(f_r @ tangent),
+            contact_lengths=np.array([2.0 * x[lay.ell(0)]]),
+            height=height,
+            height_slope=float(grad_h @ tangent[: lay.size]),
+            line_tension=np.array([lam[lay.length_start]]),
+            pressure_difference=np.array([lam[lay.area_start] if sys.areas is not None else 0.0]),
+            # the reduced domain cannot test symmetry-breaking modes: no stability verdict
+            min_eigenvalue=None,
+            residual=conv.residual,
+            iterations=conv.iterations,
+            contact_straightness=float(np.max(np.abs((pts - pts[0]) @ normal))),
+            outlines=(sys.outline(x, spacing),),
+            nodes_per_piece=self.order + 1,
+            unknowns=x,
+            multipliers=lam,
+            tangent=tangent,
+        )
+
+    def outline_nodes(self, x: np.ndarray, cell: int, spacing: float, u=None) -> np.ndarray:
+        return self.system.outline(x, spacing, u)
+
+
 def _states_table(states: list[DiscreteState]) -> CellStates:
     def arr(f):
         return np.array([f(s) for s in states], dtype=float)
@@ -478,6 +557,7 @@ class DiscreteSolver:
         cells_per_period: int = 1,
         initial_shape: str = "analytic",
         stability: bool = True,
+        symmetry: str = "full",
         **options,
     ):
         if options:
@@ -490,6 +570,11 @@ class DiscreteSolver:
         self.tolerance = float(tolerance)
         self.cells_per_period = int(cells_per_period)
         self.initial_shape = initial_shape
+        if symmetry not in ("full", "reduced"):
+            raise ValueError("symmetry must be 'full' (the whole cell) or 'reduced' (the basic unit, 1/2n of the cell)")
+        if symmetry == "reduced" and cells_per_period != 1:
+            raise ValueError("the reduced domain describes one cell per period")
+        self.symmetry = symmetry
         self.stability = bool(stability)
         self._warm: dict = {}
 
@@ -497,7 +582,8 @@ class DiscreteSolver:
         nodes = self.nodes_per_piece or choose_resolution(scene, max(self.tolerance, 1e-12))
         key = (scene, nodes)
         if key not in self._warm:
-            self._warm[key] = [_Model(scene, nodes - 1, self.tolerance, self.stability, self.cells_per_period, self.initial_shape), None]
+            kind = _UnitModel if self.symmetry == "reduced" else _Model
+            self._warm[key] = [kind(scene, nodes - 1, self.tolerance, self.stability, self.cells_per_period, self.initial_shape), None]
         return self._warm[key]
 
     @one_thread

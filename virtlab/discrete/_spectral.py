@@ -51,7 +51,7 @@ class Spectral:
         exact = diff == 0.0
         with np.errstate(divide="ignore", invalid="ignore"):
             terms = bary / diff
-        out = terms / terms.sum(axis=1, keepdims=True)
+            out = terms / terms.sum(axis=1, keepdims=True)
         rows = exact.any(axis=1)
         out[rows] = exact[rows].astype(float)
         return out
