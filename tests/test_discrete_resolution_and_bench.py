@@ -31,7 +31,7 @@ def test_speed_vs_error_report_is_written(tmp_path):
     table = write_speed_vs_error(tmp_path, lattices=("chain",), resolutions=(9, 17))
     for name in ("table.csv", "speed_vs_error.png", "README.md"):
         assert (tmp_path / name).exists()
-    assert list(table["nodes_per_piece"]) == [9, 17]
+    assert list(table["nodes_per_piece"]) == [9, 17, 9, 17]  # full, then reduced
     assert table["energy_error"].iloc[1] < 1e-2 * table["energy_error"].iloc[0]
     assert np.all(table["seconds_per_state_warm"] > 0)
-    assert "| chain | 17 |" in (tmp_path / "README.md").read_text()
+    assert "| chain | reduced | 17 |" in (tmp_path / "README.md").read_text()

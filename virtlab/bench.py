@@ -3,7 +3,7 @@
 ``write_speed_vs_error(out_dir)`` relaxes a 20-point curve (from the compressed side of R0 to
 90 % of the way to failure, omega = 4, dp = 0) at several resolutions per lattice, and writes
 
-* ``table.csv``          one row per (lattice, nodes_per_piece): errors and wall times
+* ``table.csv``          one row per (lattice, domain, nodes_per_piece): errors and wall times
 * ``speed_vs_error.png`` log-log error against wall time per relaxed state, energy and force
 * ``README.md``          the table in markdown, with how it was measured
 
@@ -35,10 +35,10 @@ def _spacings(lattice: str) -> np.ndarray:
     return np.linspace(r0 - 0.3 * (r0 - r_min), r0 + 0.9 * (r_fail - r0), POINTS)
 
 
-def measure(lattices=("chain", "square", "hexagonal"), resolutions=RESOLUTIONS) -> pd.DataFrame:
-    """The speed-versus-error table (no files)."""
+def measure(lattices=("chain", "square", "hexagonal"), resolutions=RESOLUTIONS, domains=("full", "reduced")) -> pd.DataFrame:
+    """The speed-versus-error table (no files); ``domains``: the whole cell and/or the basic unit."""
     rows = []
-    for lattice in lattices:
+    for lattice, domain in ((lat, dom) for lat in lattices for dom in domains):
         spacings = _spacings(lattice)
         scene = Scene(lattice, OMEGA)
         start = time.perf_counter()
@@ -46,7 +46,7 @@ def measure(lattices=("chain", "square", "hexagonal"), resolutions=RESOLUTIONS) 
             ref = analytic.states_at_spacing(lattice, OMEGA, spacings)
         analytic_time = (time.perf_counter() - start) / (20 * POINTS)
         for nodes in resolutions:
-            solver = DiscreteSolver(nodes, tolerance=1e-11, stability=False)
+            solver = DiscreteSolver(nodes, tolerance=1e-11, stability=False, symmetry=domain)
             start = time.perf_counter()
             got = solver.relax(scene, spacings)
             first = time.perf_counter() - start
@@ -60,6 +60,7 @@ def measure(lattices=("chain", "square", "hexagonal"), resolutions=RESOLUTIONS) 
             rows.append(
                 {
                     "lattice": lattice,
+                    "domain": domain,
                     "nodes_per_piece": nodes,
                     "energy_error": float(energy_error),
                     "force_error": float(force_error),
@@ -73,18 +74,20 @@ def measure(lattices=("chain", "square", "hexagonal"), resolutions=RESOLUTIONS) 
 
 
 def _markdown(table: pd.DataFrame) -> str:
-    cols = ["lattice", "nodes_per_piece", "energy_error", "force_error", "stiffness_error", "seconds_per_state_warm"]
+    cols = ["lattice", "domain", "nodes_per_piece", "energy_error", "force_error", "stiffness_error", "seconds_per_state_warm"]
     head = "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols) + "\n"
     body = ""
     for _, row in table[cols].iterrows():
-        cells = [str(row["lattice"]), str(int(row["nodes_per_piece"]))]
-        cells += [f"{row[c]:.2e}" for c in cols[2:5]]
+        cells = [str(row["lattice"]), str(row["domain"]), str(int(row["nodes_per_piece"]))]
+        cells += [f"{row[c]:.2e}" for c in cols[3:6]]
         cells.append(f"{1e3 * row['seconds_per_state_warm']:.2f} ms")
         body += "| " + " | ".join(cells) + " |\n"
     return head + body
 
 
-def write_speed_vs_error(out_dir: pathlib.Path, lattices=("chain", "square", "hexagonal"), *, resolutions=RESOLUTIONS) -> pd.DataFrame:
+def write_speed_vs_error(
+    out_dir: pathlib.Path, lattices=("chain", "square", "hexagonal"), *, resolutions=RESOLUTIONS, domains=("full", "reduced")
+) -> pd.DataFrame:
     """Measure, then write ``table.csv``, ``speed_vs_error.png`` and ``README.md`` into ``out_dir``."""
     import matplotlib
 
@@ -93,14 +96,18 @@ def write_speed_vs_error(out_dir: pathlib.Path, lattices=("chain", "square", "he
 
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    table = measure(tuple(lattices), tuple(resolutions))
+    table = measure(tuple(lattices), tuple(resolutions), tuple(domains))
     table.to_csv(out_dir / "table.csv", index=False)
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharex=True)
     floor = 1e-16
-    for lattice, group in table.groupby("lattice", sort=False):
+    colours = {}
+    for (lattice, domain), group in table.groupby(["lattice", "domain"], sort=False):
         for ax, key in zip(axes, ("energy_error", "force_error")):
-            line = ax.loglog(group["seconds_per_state_warm"] * 1e3, np.maximum(group[key], floor), "o-", label=lattice)[0]
+            style = "o-" if domain == "full" else "s--"
+            kw = {"color": colours[lattice]} if lattice in colours else {}
+            line = ax.loglog(group["seconds_per_state_warm"] * 1e3, np.maximum(group[key], floor), style, label=f"{lattice}, {domain}", **kw)[0]
+            colours.setdefault(lattice, line.get_color())
             for _, row in group.iterrows():
                 ax.annotate(str(int(row["nodes_per_piece"])), (row["seconds_per_state_warm"] * 1e3, max(row[key], floor)), fontsize=7, color=line.get_color())
     analytic_ms = 1e3 * float(table["analytic_seconds_per_state"].mean())
@@ -122,7 +129,8 @@ def write_speed_vs_error(out_dir: pathlib.Path, lattices=("chain", "square", "he
         f"{POINTS}-point curves at omega = {OMEGA:g}, dp = 0, from 30 % of the way to the compressed limit "
         "to 90 % of the way to failure; errors are maxima over the curve against the exact analytic cell "
         "(energy relative to max(|E|, 1), force absolute, stiffness relative).  Times are per state of a "
-        "warm-started sequence, on one BLAS thread; the analytic cell takes "
+        "warm-started sequence, on one BLAS thread.  Domain: the whole cell (full) or the basic unit of "
+        "paper Fig. 3 (reduced, 1/2n of the cell; symmetric states only).  The analytic cell takes "
         f"{1e3 * float(table['analytic_seconds_per_state'].mean()):.3f} ms per state.\n\n"
         + _markdown(table)
         + "\n![speed vs error](speed_vs_error.png)\n"

@@ -85,3 +85,15 @@ def test_stability_eigenvalue_costs_less_than_the_relaxation_twice(benchmark):
     t_with = _best_of(lambda: DiscreteSolver(NODES, stability=True).relax(scene, spacings), 2)
     t_without = _best_of(lambda: DiscreteSolver(NODES, stability=False).relax(scene, spacings), 2)
     assert t_with < 3.0 * t_without, (t_with, t_without)
+
+
+@pytest.mark.benchmark(group="discrete-reduced-domain")
+@pytest.mark.parametrize("lattice", ["square", "hexagonal"])
+def test_reduced_domain_is_faster_than_the_full_cell(benchmark, lattice):
+    r0, r_fail = _range(lattice)
+    scene = Scene(lattice, OMEGA)
+    spacings = np.linspace(r0, r0 + 0.9 * (r_fail - r0), 20)
+    benchmark.pedantic(lambda: DiscreteSolver(NODES, symmetry="reduced").relax(scene, spacings), rounds=3, iterations=1)
+    t_reduced = _best_of(lambda: DiscreteSolver(NODES, symmetry="reduced").relax(scene, spacings), 3)
+    t_full = _best_of(lambda: DiscreteSolver(NODES, stability=False).relax(scene, spacings), 3)
+    assert t_reduced < 0.7 * t_full, (t_reduced, t_full)

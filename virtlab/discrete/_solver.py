@@ -545,6 +545,9 @@ class DiscreteSolver:
         Cells in one period (chain only for > 1).
     initial_shape : ``"analytic"`` (exact dp = 0 cell) or ``"rounded"`` (straight contacts, circular arcs)
     stability : compute the smallest constrained Hessian eigenvalue of every state
+    symmetry : ``"full"`` (the whole cell; default), ``"reduced"`` (the basic unit of paper Fig. 3,
+        1/2n of the cell: D_2n-symmetric states only, 3-9x faster, no stability verdict) or
+        ``"auto"`` (reduced when ``stability=False`` and one cell per period, else full)
     """
 
     name = "discrete"
@@ -570,10 +573,16 @@ class DiscreteSolver:
         self.tolerance = float(tolerance)
         self.cells_per_period = int(cells_per_period)
         self.initial_shape = initial_shape
-        if symmetry not in ("full", "reduced"):
-            raise ValueError("symmetry must be 'full' (the whole cell) or 'reduced' (the basic unit, 1/2n of the cell)")
+        if symmetry not in ("full", "reduced", "auto"):
+            raise ValueError(
+                "symmetry must be 'full' (the whole cell), 'reduced' (the basic unit, 1/2n of the cell) or 'auto'"
+            )
         if symmetry == "reduced" and cells_per_period != 1:
             raise ValueError("the reduced domain describes one cell per period")
+        if symmetry == "auto":
+            # the smallest domain that answers the question: the basic unit, unless a stability verdict
+            # (which needs the symmetry-breaking modes of the whole cell) or several cells are asked for
+            symmetry = "reduced" if (not stability and cells_per_period == 1) else "full"
         self.symmetry = symmetry
         self.stability = bool(stability)
         self._warm: dict = {}
