@@ -109,9 +109,4 @@ def start_vector(cluster: Cluster, order: int, lattice: Lattice, adhesion: float
             base = alpha + 0.5 * math.pi + phi0
             x[lay.theta(arc)] = base + psi
             x[lay.ell(arc)] = arc_length
-    return _unwrap(cluster, lay, x)
-
-
-def _unwrap(cluster: Cluster, lay: Layout, x: np.ndarray) -> np.ndarray:
-    """Bring each piece's angles to within pi of the previous traversal's (so windings are 0 or 2 pi)."""
     return x

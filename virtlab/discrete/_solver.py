@@ -701,7 +701,8 @@ def choose_resolution(scene: Scene, tolerance: float = 1e-10, candidates: tuple[
     spacings = [r0 - 0.3 * (r0 - r_min), r0 + 0.6 * (r_fail - r0)]
     if scene.reduced_volume is not None:
         low = DiscreteSolver(17).compressed_limit(scene)
-        spacings = [max(low + 0.05, r0 + 0.1 * (r_fail - r0)), max(low + 0.1, r0 + 0.3 * (r_fail - r0))]
+        top = max(r_fail, low + 0.1)
+        spacings = [low + 0.15 * (top - low), low + 0.3 * (top - low)]
     previous = None
     for nodes in candidates:
         states = DiscreteSolver(nodes, tolerance=min(1e-10, tolerance), stability=False).relax_states(scene, spacings)
