@@ -148,3 +148,132 @@ def stadium(volume: float, adhesion: float) -> estimates.ArcCellEstimate:
 def spacing_edge(volume: float) -> float:
     """R_s = 2 - 2 sqrt(1 - v) (Eq. 44): below it no single cell of area pi v fits between its neighbours."""
     return 2.0 - 2.0 * math.sqrt(1.0 - volume)
+
+
+# -- the three phases of the chain and their two transitions ------------------------------------------
+
+
+@dataclass
+class ChainPhases:
+    """Staircase, D2 ("critical", near-stadium) and zig-zag branches at fixed (v, omega), two cells per period.
+
+    ``staircase_birth`` (R_p) and ``zigzag_birth`` (R_z) are the two pitchforks of the D2 branch;
+    ``optimum`` is the D2 state with ``F = dE/dR = 0`` between them (None if F does not change sign there).
+    """
+
+    problem: PeriodicProblem
+    volume: float
+    adhesion: float
+    staircase: list
+    symmetric: list
+    symmetric_saddle: list
+    zigzag: list
+    staircase_birth: BranchPoint
+    zigzag_birth: BranchPoint
+    optimum: BranchPoint | None
+    at_points: dict  # "a": staircase at the paper's R, "b": D2 optimum, "c": zig-zag at the paper's R
+
+
+def start_spacing_for(volume: float) -> float:
+    """A spacing in tension whose dp = 0 cell holds more than pi v (so v is reached by shedding area)."""
+    return START_SPACING if volume < 0.85 else spacing_edge(min(volume + 0.08, 0.995))
+
+
+def chain_phases(
+    volume: float,
+    adhesion: float,
+    *,
+    order: int = 16,
+    staircase_spacing: float | None = None,
+    zigzag_spacing: float | None = None,
+    zigzag_depth: float = 0.03,
+    saddle_points: int = 25,
+) -> ChainPhases:
+    """Find the three branches by continuation and branch switching (docs/phases.md, Sec. 3)."""
+    problem = PeriodicProblem("chain", 2, order=order)
+    start, _ = staircase_at(problem, volume, adhesion, spacing=start_spacing_for(volume))
+    cont = Continuation(problem, "spacing", multiplier_weight=1e-4)
+    r_s = spacing_edge(volume)
+    at_points: dict = {}
+    # staircase down in R (landing on the paper's spacing on the way), until its pitchfork with D2
+    first = cont.begin(start.point, sign=-1.0)
+    staircase = []
+    if staircase_spacing is not None and staircase_spacing < start.point.spacing:
+        br = cont.run(first, stop_at=staircase_spacing, step=0.01, max_points=200, stop_on_bifurcation=True)
+        staircase += br.points
+        if br.stopped.startswith("reached"):
+            at_points["a"] = br.points[-1]
+            first = br.points[-1]
+    br = cont.run(first, stop_at=r_s - 0.1, step=0.01, max_points=300, stop_on_bifurcation=True)
+    if br.stopped != "bifurcation":
+        raise SolverError(f"the staircase did not meet the D2 branch: {br.stopped}")
+    staircase += br.points[:-1]
+    p_event = br.bifurcations[-1]
+    # D2 branch below R_p, to its zig-zag pitchfork
+    d2 = cont.switch(p_event, eps=3e-3, sign=1.0)
+    if d2.point.spacing > p_event.at.point.spacing:
+        d2 = cont.switch(p_event, eps=3e-3, sign=-1.0)
+    br = cont.run(d2, stop_at=r_s, step=2e-3, max_step=1e-2, max_points=400, stop_on_bifurcation=True)
+    if br.stopped != "bifurcation":
+        raise SolverError(f"no zig-zag pitchfork on the D2 branch: {br.stopped}")
+    symmetric = [p_event.at] + br.points[:-1]
+    z_event = br.bifurcations[-1]
+    forces = [problem.force_per_cell(bp.point) for bp in symmetric]
+    optimum = None
+    for i in range(len(symmetric) - 1):
+        if forces[i] * forces[i + 1] < 0:
+            optimum = refine_optimum(problem, symmetric[i], symmetric[i + 1])
+            break
+    if optimum is not None:
+        at_points["b"] = optimum
+    # the rest of the D2 branch (saddle) towards R_s
+    after = cont.run(z_event.at, stop_at=r_s, step=2e-3, max_step=1e-2, max_points=saddle_points, locate=False)
+    symmetric_saddle = [bp for bp in after.points[1:] if bp.index > 0]
+    # zig-zag below R_z
+    zz = cont.switch(z_event, eps=1e-2, sign=1.0)
+    zigzag = [z_event.at, zz]
+    current = zz
+    if zigzag_spacing is not None and zigzag_spacing < zz.point.spacing:
+        br = cont.run(current, stop_at=zigzag_spacing, step=5e-3, max_step=2e-2, max_points=200)
+        zigzag += br.points[1:]
+        if br.stopped.startswith("reached"):
+            at_points["c"] = br.points[-1]
+            current = br.points[-1]
+    br = cont.run(current, stop_at=r_s - zigzag_depth, step=5e-3, max_step=2e-2, max_points=200)
+    zigzag += br.points[1:]
+    return ChainPhases(problem, volume, adhesion, staircase, symmetric, symmetric_saddle, zigzag, p_event.at, z_event.at, optimum, at_points)
+
+
+def optimal_spacing_state(volume: float, adhesion: float, *, order: int = 16) -> tuple[PeriodicProblem, BranchPoint]:
+    """The chain's least-energy state over R at fixed v (one cell per period): the D2 state with F = 0.
+
+    Staircase (from the v pitchfork) -> down in R to its pitchfork with the D2 branch -> along D2 until
+    the force changes sign -> secant on F.  Raises SolverError if F keeps its sign to the feasibility edge.
+    """
+    problem = PeriodicProblem("chain", 1, order=order)
+    start, _ = staircase_at(problem, volume, adhesion, spacing=start_spacing_for(volume))
+    cont = Continuation(problem, "spacing", multiplier_weight=1e-4)
+    r_s = spacing_edge(volume)
+    br = cont.run(cont.begin(start.point, sign=-1.0), stop_at=r_s - 0.1, step=0.01, max_points=300, stop_on_bifurcation=True)
+    if br.stopped != "bifurcation":
+        raise SolverError(f"the staircase did not meet the D2 branch: {br.stopped}")
+    event = br.bifurcations[-1]
+    d2 = cont.switch(event, eps=3e-3, sign=1.0)
+    if d2.point.spacing > event.at.point.spacing:
+        d2 = cont.switch(event, eps=3e-3, sign=-1.0)
+    previous, f_prev = d2, problem.force_per_cell(d2.point)
+    current = d2
+    for _ in range(40):
+        seg = cont.run(current, stop_at=r_s, step=2e-3, max_step=1e-2, max_points=6, locate=False)
+        for bp in seg.points[1:]:
+            f = problem.force_per_cell(bp.point)
+            if f * f_prev < 0:
+                return problem, refine_optimum(problem, previous, bp)
+            previous, f_prev = bp, f
+        if len(seg.points) < 2 or not seg.stopped.endswith("points"):
+            raise SolverError(
+                f"F = dE/dR keeps its sign ({f_prev:+.3g}) on the D2 branch down to R = {previous.point.spacing:.10f} "
+                f"(R_s = {r_s:.10f}): {seg.stopped}"
+            )
+        current = seg.points[-1]
+    raise SolverError(f"F = dE/dR does not vanish on the D2 branch between R_p and the edge R_s = {r_s:.8f}")

@@ -76,13 +76,13 @@ class Branch:
 class Continuation:
     """Pseudo-arclength continuation of one problem in one parameter (the others held fixed)."""
 
-    def __init__(self, problem: PeriodicProblem, parameter: Parameter, *, tol: float = 1e-10, spectrum_count: int = 8):
+    def __init__(self, problem: PeriodicProblem, parameter: Parameter, *, tol: float = 1e-10, spectrum_count: int = 8, multiplier_weight: float = MULTIPLIER_WEIGHT):
         self.problem = problem
         self.parameter = parameter
         self.tol = tol
         self.spectrum_count = spectrum_count
         n, m = problem.size, problem.constraints
-        self.weight = np.concatenate([np.ones(n), np.full(m, MULTIPLIER_WEIGHT), [1.0]])
+        self.weight = np.concatenate([np.ones(n), np.full(m, multiplier_weight), [1.0]])
 
     # -- linear algebra of the extended system ------------------------------------------------------
     def _jacobian(self, point: Point) -> tuple[np.ndarray, np.ndarray]:
@@ -245,14 +245,41 @@ class Continuation:
                 hi = mid
             best = (pt, t)
         pt, t = best
-        top, _ = self._jacobian(pt)
-        _, _, vt = np.linalg.svd(top)
-        kernel = vt[-2:].T  # two right singular vectors of [F_z F_p] with the smallest singular values
-        # direction in the kernel W-orthogonal to the tangent
-        coeff = kernel.T @ (self.weight * t)
-        d = kernel @ np.array([-coeff[1], coeff[0]])
-        d /= np.sqrt(d @ (self.weight * d))
+        d = self.critical_direction(pt, before.tangent)  # t itself is ill-determined at the branch point
         return Event("bifurcation", self._branch_point(pt, t), d)
+
+    def critical_direction(self, point: Point, tangent: np.ndarray) -> np.ndarray:
+        """Direction of the other branch at a simple branch point.
+
+        The kernel of ``[F_z F_p]`` is spanned there by ``phi = (phi_x, phi_lambda, 0)`` -- ``phi_x = Z u``
+        the critical eigenvector of the constrained Hessian, ``J^T phi_lambda = -H phi_x`` -- and by
+        ``q = (y, 1)`` with ``F_z y = -F_p``, ``phi_x . y_x = 0`` (a bordered solve, regular at a simple branch
+        point).  The other branch leaves along the combination W-orthogonal to the current tangent.
+        (An SVD of ``[F_z F_p]`` would do in exact arithmetic, but near the feasibility edge the constraint
+        Jacobian is nearly rank deficient and a multiplier-only near-kernel vector is picked instead.)
+        """
+        problem = self.problem
+        spec = spectrum_at(problem, point, 4)
+        k = int(np.argmin(np.abs(spec.eigenvalues)))
+        phi_x = spec.directions[:, k]
+        ev = problem.evaluate(point)
+        phi_l, *_ = np.linalg.lstsq(ev.jacobian.T, -ev.hessian @ phi_x, rcond=None)
+        phi_z = np.concatenate([phi_x, phi_l])
+        phi_z /= np.linalg.norm(phi_z)
+        top, _ = self._jacobian(point)
+        kkt, f_p = top[:, :-1], top[:, -1]
+        size = kkt.shape[0]
+        bordered = np.zeros((size + 1, size + 1))
+        bordered[:size, :size] = kkt
+        border = np.concatenate([phi_x, np.zeros(size - len(phi_x))])  # fix y's phi_x content by the shape part only:
+        bordered[:size, size] = border  # the multiplier part of phi can dominate near the feasibility edge
+        bordered[size, :size] = border
+        sol = np.linalg.solve(bordered, np.concatenate([-f_p, [0.0]]))
+        phi = np.concatenate([phi_z, [0.0]])
+        q = np.concatenate([sol[:size], [1.0]])
+        wt = self.weight * tangent
+        d = -(q @ wt) * phi + (phi @ wt) * q
+        return d / np.sqrt(d @ (self.weight * d))
 
     def switch(self, event: Event, eps: float = 1e-2, sign: float = 1.0) -> BranchPoint:
         """The first point of the new branch at a bifurcation: ``d . W (y - y_b) = sign eps`` with ``F = 0``."""
