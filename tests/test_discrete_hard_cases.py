@@ -27,7 +27,11 @@ def _polygon_area(points: np.ndarray) -> float:
 # area constraint
 
 
-AREA_CASES = [("chain", 0.8, 1.3), ("chain", 0.9, 1.45), ("chain", 0.98, 1.8), ("square", 0.95, 1.9), ("square", 0.98, 1.95), ("hexagonal", 0.98, 1.95)]
+AREA_CASES = [
+    ("chain", 0.8, 1.3), ("chain", 0.9, 1.45), ("chain", 0.98, 1.8),
+    ("square", 0.8, 1.79), ("square", 0.9, 1.81), ("square", 0.95, 1.9), ("square", 0.98, 1.95),
+    ("hexagonal", 0.8, 1.91), ("hexagonal", 0.9, 1.91), ("hexagonal", 0.98, 1.95),
+]
 
 
 @pytest.mark.parametrize("lattice,volume,spacing", AREA_CASES)
