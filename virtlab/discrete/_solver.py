@@ -26,7 +26,6 @@ from ._symmetric import UNIT_CLUSTER, UnitSystem
 from ._threads import one_thread
 from ._newton import Converged, constrained_min_eigenvalue, constraint_rank_margin, initial_multipliers, newton
 
-DEFAULT_NODES = 33
 
 
 @dataclass(frozen=True)
@@ -67,9 +66,11 @@ class DiscreteState:
     tangent: FloatArray
 
     def __post_init__(self):
-        for name in ("energy", "force", "stiffness", "height", "height_slope"):
-            if not math.isfinite(getattr(self, name)):
+        for name in ("energy", "force", "stiffness", "height", "height_slope", "line_tension", "pressure_difference", "contact_lengths"):
+            if not np.all(np.isfinite(getattr(self, name))):
                 raise SolverError(f"non-finite {name} in a discrete state at R = {self.spacing}")
+        if self.min_eigenvalue is not None and not math.isfinite(self.min_eigenvalue):
+            raise SolverError(f"non-finite min_eigenvalue in a discrete state at R = {self.spacing}")
 
     @property
     def contact_length(self) -> float:
@@ -105,17 +106,18 @@ class _Model:
         """A converged state at ``spacing`` from the analytic cell (or rounded polygon), then the area homotopy."""
         sc = self.scene
         lat = sc.lattice
+        r_fail = float(analytic.failure(lat, sc.adhesion).spacing[0])
+        r_min = analytic.compressed_limit(lat)
+        r_eq = float(analytic.equilibrium(lat, sc.adhesion).spacing[0])
         r_start = spacing
-        if self.initial_shape == "analytic":
-            r_fail = float(analytic.failure(lat, sc.adhesion).spacing[0])
-            r_min = analytic.compressed_limit(lat)
-            r_eq = float(analytic.equilibrium(lat, sc.adhesion).spacing[0])
-            if sc.reduced_volume is not None:
-                # at R0 and in compression the dp = 0 cell is (close to) the rounded polygon, the largest area
-                # that fits: the length and area constraints are (nearly) degenerate there.  Change the area
-                # at a spacing in tension, then continue in R at fixed area.
-                r_start = max(spacing, r_eq + 0.3 * (r_fail - r_eq), self._feasible_start(r_fail))
-            r_start = min(max(r_start, r_min + 1e-3 * (r_fail - r_min)), r_fail * (1 - 1e-3))
+        if sc.reduced_volume is not None:
+            # at R0 and in compression the dp = 0 cell is (close to) the rounded polygon, the largest area
+            # that fits: the length and area constraints are (nearly) degenerate there.  Change the area
+            # at a spacing in tension, then continue in R at fixed area.
+            r_start = max(spacing, r_eq + 0.3 * (r_fail - r_eq), self._feasible_start(r_fail))
+        # where the starting shape exists: the analytic cell up to failure, the rounded polygon below R = 2
+        r_top = r_fail if self.initial_shape == "analytic" else min(r_fail, 2.0)
+        r_start = min(max(r_start, r_min + 1e-3 * (r_top - r_min)), r_top * (1 - 1e-3))
         x0, system = self._initial(r_start)
         self.system = system
         conv = newton(system, x0, initial_multipliers(system, x0, r_start), r_start, tol=self.tol)
