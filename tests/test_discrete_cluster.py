@@ -3,9 +3,8 @@
 Reference: the paper's boundary condition at a detachment point (Eq. OB1, kappa_i = kappa_j = 1),
 ``k_a^2 + k_b^2 - 2 k_c^2 = 2 omega``: with a straight contact (k_c = 0) and mirror-symmetric arcs
 (k_a = k_b) the free arcs leave the contact with curvature sqrt(omega), whatever dp is.  It is a
-natural boundary condition, met weakly: the end curvature converges like N^-3.5 (the exact
-stiffness matrix meets the lumped Clenshaw-Curtis quadrature of the closure there), while energy
-and force converge spectrally (test_discrete_convergence.py).
+natural boundary condition, met weakly; on Legendre-Gauss-Lobatto points it converges spectrally
+(on Chebyshev points with Clenshaw-Curtis weights only like N^-3.5, see docs/discrete_solver.md).
 """
 
 from __future__ import annotations
@@ -49,7 +48,7 @@ def test_doublet_relaxes_from_a_crude_start_to_two_identical_cells():
     assert np.ptp(xs[lay.theta(0)]) < 1e-10  # straight contact
     for piece in (1, 2):
         start, end = _end_curvatures(xs, lay, piece, order)
-        assert abs(start - math.sqrt(omega)) < 1e-5 and abs(end - math.sqrt(omega)) < 1e-5
+        assert abs(start - math.sqrt(omega)) < 1e-8 and abs(end - math.sqrt(omega)) < 1e-8
     assert constrained_min_eigenvalue(conv.evaluation, system.metric(xs)) > 0
 
 
@@ -57,7 +56,7 @@ def test_doublet_relaxes_from_a_crude_start_to_two_identical_cells():
 def test_free_arcs_leave_the_contacts_with_curvature_root_omega(lattice, volume, spacing):
     omega = 4.0
     worst = {}
-    for order in (24, 64):
+    for order in (12, 40):
         model = _Model(Scene(lattice, omega, volume), order, 1e-12, False, 1, "analytic")
         state = model.start(spacing)
         lay = model.system.layout
@@ -68,8 +67,8 @@ def test_free_arcs_leave_the_contacts_with_curvature_root_omega(lattice, volume,
             for k in _end_curvatures(state.unknowns, lay, piece, order)
         ]
         worst[order] = max(errors)
-    assert worst[64] < 1e-5
-    assert worst[64] < 0.1 * worst[24]
+    assert worst[40] < 1e-8
+    assert worst[40] < 1e-2 * worst[12]
 
 
 def test_lattice_solver_accepts_any_lattice_cell_count_only_on_the_chain():

@@ -3,7 +3,7 @@
 Targets (docs/discrete_solver.md, Sec. 7): one warm-started relaxation <= 5 ms and a 50-point
 curve with the area constraint <= 1 s at the resolution that meets 1e-10 (25 nodes per
 piece).  Absolute times depend on the machine, so the assertions compare against work done
-in the same test: a warm start must beat a cold start, and the 50-point curve must cost
+in the same test: a warm start must beat a cold start from a generic shape, and the 50-point curve must cost
 less than 50 cold starts.
 """
 
@@ -53,7 +53,9 @@ def test_warm_started_relaxation_beats_a_cold_start(benchmark, lattice):
 
     benchmark.pedantic(warm_step, rounds=20, iterations=1)
     warm = _best_of(warm_step, 10)
-    cold = _best_of(lambda: DiscreteSolver(NODES, stability=False).relax(scene, [spacing[0]]), 3)
+    # a cold start from a generic shape (straight contacts, circular arcs); the analytic start at
+    # dp = 0 is itself the solution to ~1e-9 and would not measure the continuation
+    cold = _best_of(lambda: DiscreteSolver(NODES, stability=False, initial_shape="rounded").relax(scene, [spacing[0]]), 3)
     assert warm < 0.8 * cold, (warm, cold)
 
 

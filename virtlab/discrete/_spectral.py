@@ -1,12 +1,13 @@
-"""Chebyshev-Lobatto calculus on the unit interval u in [0, 1], one set of matrices per resolution.
+"""Lobatto-point calculus on the unit interval u in [0, 1], one set of matrices per resolution.
 
 Each piece of a cell outline carries its tangent angle theta at the N + 1 Lobatto points
-``u_i = (1 - cos(pi i / N)) / 2`` (``u_0 = 0``, ``u_N = 1``).  With ``s = ell * u`` the arc length:
+(Legendre-Gauss-Lobatto by default, ``u_0 = 0``, ``u_N = 1``).  With ``s = ell * u`` the arc length:
 
-* ``weights``      Clenshaw-Curtis weights, ``int_0^1 f du ~ weights @ f`` (exact for degree <= N)
+* ``weights``      Gauss-Lobatto weights (exact for degree <= 2N - 1; Clenshaw-Curtis for the
+                   Chebyshev family, exact for degree <= N), ``int_0^1 f du ~ weights @ f``
 * ``cumulative``   ``Q[i, j] = int_0^{u_i} l_j(u) du`` (``l_j`` the Lagrange basis), so positions are
                    ``x_i = x_0 + ell * Q @ cos(theta)``; its last row equals ``weights``
-* ``stiffness``    ``K[i, j] = int_0^1 l_i'(u) l_j'(u) du`` exactly (Gauss-Legendre, N + 1 points), so the
+* ``stiffness``    ``K[i, j] = int_0^1 l_i'(u) l_j'(u) du`` exactly (``D^T W D``), so the
                    bending energy of a piece is ``theta @ K @ theta / (2 ell)`` with no quadrature error
 * ``area``         ``M = W Q - Q^T W`` (antisymmetric), ``int_0^1 C(u) x t(u) du ~ sin(theta) @ M @ cos(theta)``
 * ``differentiation``  ``D[i, j] = l_j'(u_i)``
@@ -21,6 +22,7 @@ from functools import lru_cache
 
 import numpy as np
 from numpy.polynomial import chebyshev as cheb
+from numpy.polynomial import legendre as leg
 from scipy.special import roots_legendre
 
 from ..types import FloatArray
@@ -38,15 +40,13 @@ class Spectral:
     area: FloatArray
     differentiation: FloatArray
     antiderivative: FloatArray  # nodal values -> Chebyshev coefficients (degree N + 1) of int_0^u
+    barycentric: FloatArray  # barycentric interpolation weights of the nodes
+    family: str = "legendre"
 
     def interpolation(self, u: FloatArray) -> FloatArray:
         """Matrix that evaluates the interpolant at the points ``u`` (barycentric, stable)."""
         u = np.atleast_1d(np.asarray(u, dtype=float))
-        n = self.order
-        bary = np.ones(n + 1)
-        bary[1::2] = -1.0
-        bary[0] *= 0.5
-        bary[-1] *= 0.5
+        bary = self.barycentric
         diff = u[:, None] - self.nodes[None, :]
         exact = diff == 0.0
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -66,54 +66,76 @@ def _vandermonde(n: int, x: FloatArray) -> FloatArray:
     return cheb.chebvander(x, n)
 
 
-def _cumulative_rows(n: int, x: FloatArray) -> FloatArray:
-    nodes_x = -np.cos(np.pi * np.arange(n + 1) / n)
-    to_coef = np.linalg.inv(_vandermonde(n, nodes_x))
-    integrated = np.empty((len(x), n + 1))
-    for j in range(n + 1):
-        unit = np.zeros(n + 1)
-        unit[j] = 1.0
-        integrated[:, j] = cheb.chebval(x, cheb.chebint(unit, lbnd=-1.0, scl=0.5))
-    return integrated @ to_coef
+def _lobatto_points(n: int, family: str) -> tuple[FloatArray, FloatArray | None]:
+    """Ascending Lobatto points on [-1, 1] (and the Gauss-Lobatto weights for the Legendre family)."""
+    if family == "chebyshev":
+        return -np.cos(np.pi * np.arange(n + 1) / n), None
+    if family != "legendre":
+        raise ValueError(f"unknown node family {family!r}")
+    # interior points: roots of P_n', from the Chebyshev points, polished by Newton on P_n'
+    c = np.zeros(n + 1)
+    c[-1] = 1.0
+    d1, d2 = leg.legder(c), leg.legder(c, 2)
+    x = -np.cos(np.pi * np.arange(n + 1) / n)
+    inner = np.sort(leg.legroots(d1).real) if n > 1 else np.array([])
+    for _ in range(5):
+        inner = inner - leg.legval(inner, d1) / leg.legval(inner, d2)
+    x[1:-1] = inner
+    weights = 2.0 / (n * (n + 1) * leg.legval(x, c) ** 2)
+    return x, weights
 
 
 @lru_cache(maxsize=32)
-def spectral(order: int) -> Spectral:
-    """The cached matrices for ``order + 1`` Lobatto points (``order >= 2``)."""
+def spectral(order: int, family: str = "legendre") -> Spectral:
+    """The cached matrices for ``order + 1`` Lobatto points (``order >= 2``).
+
+    ``family="legendre"`` (default): Legendre-Gauss-Lobatto points and weights.  The quadrature is
+    exact to degree 2N - 1, so ``K = D^T W D`` is the exact stiffness and the same weights serve the
+    closure and area terms: the discrete equations are those of a spectral element method, and the
+    natural boundary conditions at the junctions (the contact-point condition, paper Eq. OB1)
+    converge spectrally.  ``family="chebyshev"``: Chebyshev-Lobatto points with Clenshaw-Curtis
+    weights (exact K by Gauss-Legendre); energies converge spectrally too, but the end curvature
+    only like N^-3.5, because the exact K meets the lumped quadrature (docs/discrete_solver.md).
+    """
     if order < 2:
         raise ValueError(f"nodes_per_piece must be >= 3 (got order {order})")
     n = order
-    nodes_x = -np.cos(np.pi * np.arange(n + 1) / n)  # ascending on [-1, 1]
+    nodes_x, lobatto_weights = _lobatto_points(n, family)
     nodes = 0.5 * (nodes_x + 1.0)
     nodes[0], nodes[-1] = 0.0, 1.0
     to_coef = np.linalg.inv(_vandermonde(n, nodes_x))
-    cumulative = _cumulative_rows(n, nodes_x)
-    cumulative[0] = 0.0
-    weights = cumulative[-1].copy()
-    # derivative d/du = 2 d/dx of the interpolant, evaluated at Gauss-Legendre points
-    gx, gw = roots_legendre(n + 1)
-    deriv = np.empty((n + 1, n + 1))
-    for j in range(n + 1):
-        unit = np.zeros(n + 1)
-        unit[j] = 1.0
-        deriv[:, j] = 2.0 * cheb.chebval(gx, cheb.chebder(unit))
-    d_at_gauss = deriv @ to_coef
-    stiffness = d_at_gauss.T @ (0.5 * gw[:, None] * d_at_gauss)
-    stiffness = 0.5 * (stiffness + stiffness.T)
-    wq = weights[:, None] * cumulative
-    area = wq - wq.T
+    antiderivative = np.empty((n + 2, n + 1))
     at_nodes = np.empty((n + 1, n + 1))
     for j in range(n + 1):
         unit = np.zeros(n + 1)
         unit[j] = 1.0
-        at_nodes[:, j] = 2.0 * cheb.chebval(nodes_x, cheb.chebder(unit))
-    differentiation = at_nodes @ to_coef
-    antiderivative = np.empty((n + 2, n + 1))
-    for j in range(n + 1):
-        unit = np.zeros(n + 1)
-        unit[j] = 1.0
         antiderivative[:, j] = cheb.chebint(unit, lbnd=-1.0, scl=0.5)
+        at_nodes[:, j] = 2.0 * cheb.chebval(nodes_x, cheb.chebder(unit))
     antiderivative = antiderivative @ to_coef
-    for a in (nodes, weights, cumulative, stiffness, area, differentiation, antiderivative):
+    differentiation = at_nodes @ to_coef
+    cumulative = cheb.chebvander(nodes_x, n + 1) @ antiderivative
+    cumulative[0] = 0.0
+    if lobatto_weights is None:
+        weights = cumulative[-1].copy()  # Clenshaw-Curtis: the integrals of the Lagrange basis
+        # exact stiffness by Gauss-Legendre with N + 1 points (theta'^2 has degree 2N - 2)
+        gx, gw = roots_legendre(n + 1)
+        deriv = np.empty((n + 1, n + 1))
+        for j in range(n + 1):
+            unit = np.zeros(n + 1)
+            unit[j] = 1.0
+            deriv[:, j] = 2.0 * cheb.chebval(gx, cheb.chebder(unit))
+        d_at_gauss = deriv @ to_coef
+        stiffness = d_at_gauss.T @ (0.5 * gw[:, None] * d_at_gauss)
+    else:
+        weights = 0.5 * lobatto_weights
+        stiffness = differentiation.T @ (weights[:, None] * differentiation)
+    stiffness = 0.5 * (stiffness + stiffness.T)
+    wq = weights[:, None] * cumulative
+    area = wq - wq.T
+    diff = nodes_x[:, None] - nodes_x[None, :]
+    np.fill_diagonal(diff, 1.0)
+    barycentric = 1.0 / np.prod(2.0 * diff, axis=1)  # scaled by 2 per factor against under/overflow
+    barycentric /= np.max(np.abs(barycentric))
+    for a in (nodes, weights, cumulative, stiffness, area, differentiation, antiderivative, barycentric):
         a.setflags(write=False)
-    return Spectral(n, nodes, weights, cumulative, stiffness, area, differentiation, antiderivative)
+    return Spectral(n, nodes, weights, cumulative, stiffness, area, differentiation, antiderivative, barycentric, family)
