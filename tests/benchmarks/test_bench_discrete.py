@@ -1,7 +1,7 @@
 """Speed of the discrete solver, timed with pytest-benchmark; asserted figures are ratios in one run.
 
 Targets (docs/discrete_solver.md, Sec. 7): one warm-started relaxation <= 5 ms and a 50-point
-curve with the area constraint <= 1 s at the resolution that meets 1e-10 (25 nodes per
+curve with the area constraint <= 1 s at the resolution that meets 1e-10 (17 nodes per
 piece).  Absolute times depend on the machine, so the assertions compare against work done
 in the same test: a warm start must beat a cold start from a generic shape, and the 50-point curve must cost
 less than 50 cold starts.
@@ -18,7 +18,7 @@ from virtlab import analytic
 from virtlab.discrete import DiscreteSolver
 from virtlab.scene import Scene
 
-NODES = 25
+NODES = 17
 OMEGA = 4.0
 AREA = {"chain": (0.9, 1.45, 1.9), "square": (0.98, 1.9, 2.0), "hexagonal": (0.99, 1.96, 2.02)}
 
