@@ -2,7 +2,7 @@
 
 Unknowns ``x`` (docs/discrete_solver.md, Sec. 2): per piece ``p`` the tangent angle
 ``theta_p`` at the N + 1 Lobatto points and its length ``ell_p``; per junction its position
-``X_j``.  With ``c = cos theta``, ``s = sin theta``, ``w`` the Clenshaw-Curtis weights,
+``X_j``.  With ``c = cos theta``, ``s = sin theta``, ``w`` the Lobatto quadrature weights,
 ``K``, ``Q``, ``M`` the matrices of :mod:`._spectral` and ``S_p = (w.c, w.s)``:
 
 * energy (total over the period, paper Eq. 1)
