@@ -15,6 +15,7 @@ import scipy.linalg as sla
 
 from ..errors import SolverError
 from ._kkt import Evaluation, KKTSystem
+from ._threads import one_thread
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,7 @@ def initial_multipliers(system: KKTSystem, x: np.ndarray, spacing: float) -> np.
     return lam
 
 
+@one_thread
 def newton(system: KKTSystem, x: np.ndarray, lam: np.ndarray, spacing: float, *, tol: float, max_iter: int = 40) -> Converged:
     """Solve the KKT system from (x, lam); raises SolverError when the line search or the budget fails."""
     lay = system.layout
@@ -107,6 +109,7 @@ def newton(system: KKTSystem, x: np.ndarray, lam: np.ndarray, spacing: float, *,
     raise SolverError(f"Newton did not converge in {max_iter} iterations", residual=res)
 
 
+@one_thread
 def constrained_min_eigenpair(ev: Evaluation, metric: np.ndarray) -> tuple[float, np.ndarray]:
     """The smallest eigenvalue of :func:`constrained_min_eigenvalue` and its mode in x (G-normalised)."""
     jac = ev.jacobian
@@ -119,6 +122,7 @@ def constrained_min_eigenpair(ev: Evaluation, metric: np.ndarray) -> tuple[float
     return float(values[0]), z @ vectors[:, 0]
 
 
+@one_thread
 def constrained_min_eigenvalue(ev: Evaluation, metric: np.ndarray) -> float:
     """Smallest eigenvalue of the Lagrangian's Hessian on the null space of the constraint Jacobian.
 
