@@ -611,7 +611,14 @@ class DiscreteSolver:
             if last is None:
                 last = model.start(float(spacing))
             else:
-                last = model.advance(last, float(spacing))
+                try:
+                    last = model.advance(last, float(spacing))
+                except SolverError as err:
+                    pulled_off = isinstance(err.state, DiscreteState) and err.state.contact_length == 0.0
+                    if pulled_off or out:  # within one sequence, fail loudly
+                        raise
+                    # a new call far from the previous one (another branch, a fold between): start afresh
+                    last = model.start(float(spacing))
             out.append(last)
         entry[1] = last
         return out
