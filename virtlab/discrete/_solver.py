@@ -394,7 +394,10 @@ class _Model:
 
     def force_sign_changes(self, failure: DiscreteState, limit: float, points: int = 24) -> list:
         """Consecutive states of opposite force, continuing from failure towards the compressed limit."""
-        grid = limit + (failure.spacing - limit) * np.linspace(0.98, 0.02, points)
+        # even steps, then geometric ones into the compressed limit: with a fixed area the optimum
+        # sits just above the feasibility edge (the stadium, paper Eq. 44), within 1e-3 of it
+        fractions = np.concatenate([np.linspace(0.98, 0.05, points), np.geomspace(0.03, 1e-6, 16)])
+        grid = limit + (failure.spacing - limit) * fractions
         pairs, previous = [], None
         current = failure
         for r in grid:
