@@ -118,7 +118,7 @@ def write_speed_vs_error(
         ax.set_ylabel("error against the analytic cell")
         ax.set_title(title)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend()
+        ax.legend(fontsize=7, loc="upper right", framealpha=0.9)
     fig.suptitle(f"discrete solver, omega = {OMEGA:g}, dp = 0 (labels: nodes per piece)")
     fig.tight_layout()
     fig.savefig(out_dir / "speed_vs_error.png", dpi=120)

@@ -161,7 +161,7 @@ def _run_scene(protocol: Protocol, solver: Solver, scene: Scene) -> SceneRun:
         raise InputError(
             "load.start",
             f"{schedule.start!r} is at or beyond the compressed limit {w} ({schedule.measure} {limit:.6g}, "
-            f"R = {r_min:.6g}: no free arc is left); load.start must lie above it",
+            f"R = {r_min:.6g}, below which no admissible state exists); load.start must lie above it",
         )
     if schedule.points == 1 and cut:
         limit = schedule.from_spacing(r_fail, r0)

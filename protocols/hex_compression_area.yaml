@@ -1,0 +1,17 @@
+# Hexagonal lattice of area-preserving cells from compression to failure (seed paper Fig. 15b).
+name: hex_compression_area
+description: >
+  The hexagonal lattice with the cell area fixed at reduced volume v = 0.98, one cell per period,
+  from the force-free state to tensile failure.
+protocol: hexagonal_compression
+lattice: hexagonal
+omega: 4
+reduced_volume: 0.98
+load:
+  measure: area_strain
+  start: 0.0
+  stop: failure
+  points: 50
+solver: auto
+output:
+  shapes: 4
