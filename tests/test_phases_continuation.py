@@ -69,3 +69,29 @@ def test_bordered_determinant_changes_sign_only_at_branch_points(staircase):
     signs = np.array([bp.bordered_sign for bp in branch.points])
     changes = int(np.sum(signs[1:] != signs[:-1]))
     assert changes == len(branch.bifurcations)
+
+
+@pytest.mark.parametrize("volume", [0.6, 0.8])
+def test_switch_from_the_staircase_onto_the_D2_branch_finds_the_zero_force_optimum(volume):
+    problem, bp = chain.optimal_spacing_state(volume, OMEGA, order=ORDER)
+    r_s = chain.spacing_edge(volume)
+    assert abs(problem.force_per_cell(bp.point)) < 1e-8
+    assert r_s < bp.point.spacing < r_s + 5e-4
+    assert abs(problem.contact_tilts(bp.point)[0]) < 1e-8  # on the D2 branch, not back on the staircase
+    assert bp.index == 0
+
+
+def test_continuation_in_adhesion_follows_the_envelope_theorem(staircase):
+    """dE/domega along a branch at fixed R, v is -(contact length) per cell (energy -omega B per contact piece)."""
+    from virtlab.phases import Continuation
+
+    problem, bp, _, _ = staircase
+    cont = Continuation(problem, "adhesion")
+    branch = cont.run(cont.begin(bp.point, sign=1.0), stop_at=4.05, step=0.01, max_points=40)
+    assert branch.stopped.startswith("reached")
+    omegas = branch.values()
+    energies = np.array([problem.energy_per_cell(p.point) for p in branch.points])
+    slopes = -np.array([problem.contact_lengths(p.point)[0] for p in branch.points])
+    integral = np.sum(0.5 * (slopes[1:] + slopes[:-1]) * np.diff(omegas))
+    assert energies[-1] - energies[0] == pytest.approx(integral, rel=1e-4)
+    assert all(p.point.spacing == bp.point.spacing and p.point.volume == VOLUME for p in branch.points)

@@ -261,19 +261,24 @@ def optimal_spacing_state(volume: float, adhesion: float, *, order: int = 16) ->
     d2 = cont.switch(event, eps=3e-3, sign=1.0)
     if d2.point.spacing > event.at.point.spacing:
         d2 = cont.switch(event, eps=3e-3, sign=-1.0)
-    previous, f_prev = d2, problem.force_per_cell(d2.point)
-    current = d2
-    for _ in range(40):
-        seg = cont.run(current, stop_at=r_s, step=2e-3, max_step=1e-2, max_points=6, locate=False)
+    return problem, zero_force_along(cont, d2, stop_at=r_s)
+
+
+def zero_force_along(cont: Continuation, start: BranchPoint, *, stop_at: float, chunk: int = 6, max_chunks: int = 40) -> BranchPoint:
+    """Walk a branch in R from ``start`` until F = dE/dR changes sign, then refine the zero (secant on F)."""
+    problem = cont.problem
+    previous, f_prev = start, problem.force_per_cell(start.point)
+    current = start
+    for _ in range(max_chunks):
+        seg = cont.run(current, stop_at=stop_at, step=2e-3, max_step=1e-2, max_points=chunk, locate=False)
         for bp in seg.points[1:]:
             f = problem.force_per_cell(bp.point)
             if f * f_prev < 0:
-                return problem, refine_optimum(problem, previous, bp)
+                return refine_optimum(problem, previous, bp)
             previous, f_prev = bp, f
         if len(seg.points) < 2 or not seg.stopped.endswith("points"):
             raise SolverError(
-                f"F = dE/dR keeps its sign ({f_prev:+.3g}) on the D2 branch down to R = {previous.point.spacing:.10f} "
-                f"(R_s = {r_s:.10f}): {seg.stopped}"
+                f"F = dE/dR keeps its sign ({f_prev:+.3g}) along the branch down to R = {previous.point.spacing:.10f}: {seg.stopped}"
             )
         current = seg.points[-1]
-    raise SolverError(f"F = dE/dR does not vanish on the D2 branch between R_p and the edge R_s = {r_s:.8f}")
+    raise SolverError(f"F = dE/dR keeps its sign ({f_prev:+.3g}) over {chunk * max_chunks} continuation points")

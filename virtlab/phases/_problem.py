@@ -17,7 +17,7 @@ Sign convention of the multipliers as in paper Eq. 2, ``Omega = E + gamma L + dp
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -60,15 +60,36 @@ class PeriodicProblem:
     order : N, the polynomial degree per piece (N + 1 Lobatto nodes)
     """
 
-    def __init__(self, lattice: str = "chain", cells_per_period: int = 1, order: int = 24):
+    def __init__(self, lattice: str = "chain", cells_per_period: int = 1, order: int = 24, aspect: float = 1.0):
         self.lattice = get_lattice(lattice)
         self.cells_per_period = int(cells_per_period)
         self.order = int(order)
-        self.cluster: Cluster = periodic_lattice(self.lattice, self.cells_per_period)
+        self.aspect = float(aspect)
+        self.cluster: Cluster = stretched(periodic_lattice(self.lattice, self.cells_per_period), self.aspect)
         self.cells = len(self.cluster.cells)
         self.layout = Layout(self.cluster, self.order, True)
         self._offsets: np.ndarray | None = None
         self._pinned: np.ndarray | None = None
+
+    def with_aspect(self, aspect: float) -> "PeriodicProblem":
+        """The same problem with the periods ``R`` along x and ``aspect * R`` along y (same unknowns' layout)."""
+        other = PeriodicProblem(self.lattice, self.cells_per_period, self.order, aspect)
+        other._offsets, other._pinned = self._offsets, self._pinned
+        return other
+
+    def period_forces(self, point: Point) -> tuple[float, float]:
+        """``(dE/dRx, dE/dRy)`` per cell with ``Rx = R``, ``Ry = aspect R`` (envelope theorem, as ``dE/dR``).
+
+        R enters only through the shifts ``R (sx, aspect sy)``, linearly, so each derivative is the discrete
+        solver's ``spacing_derivative`` of a copy of the graph with only the x (or only the y) shift components.
+        """
+        n = self.size
+        out = []
+        for keep in ((1.0, 0.0), (0.0, 1.0)):
+            cl = scaled_shifts(self.cluster, keep[0], keep[1] / self.aspect)
+            sys = KKTSystem(cl, self.order, point.adhesion, np.full(self.cells, math.pi * point.volume), self._offsets, self._pinned)
+            out.append(sys.spacing_derivative(point.z[:n], point.z[n:])[0] / self.cells)
+        return out[0], out[1]
 
     # -- systems ---------------------------------------------------------------------------------
     @property
@@ -188,6 +209,18 @@ class PeriodicProblem:
         lam[lay.gauge_start :] = conv.multipliers[lay.area_start :]
         point = Point(np.concatenate([conv.unknowns, lam]), float(spacing), area / math.pi, float(adhesion))
         return solve_at(self, point, tol=tol)
+
+
+def scaled_shifts(cluster: Cluster, fx: float, fy: float) -> Cluster:
+    """A copy of the graph with every periodic shift ``(sx, sy)`` replaced by ``(fx sx, fy sy)``."""
+    pieces = tuple(replace(p, start_shift=(fx * p.start_shift[0], fy * p.start_shift[1]), end_shift=(fx * p.end_shift[0], fy * p.end_shift[1])) for p in cluster.pieces)
+    cells = tuple(tuple(replace(t, shift=(fx * t.shift[0], fy * t.shift[1])) for t in cell) for cell in cluster.cells)
+    return replace(cluster, pieces=pieces, cells=cells)
+
+
+def stretched(cluster: Cluster, aspect: float) -> Cluster:
+    """Periods R along x and ``aspect R`` along y (rectangular lattices from the square one)."""
+    return cluster if aspect == 1.0 else scaled_shifts(cluster, 1.0, aspect)
 
 
 def rank_margin(ev: Evaluation) -> float:
