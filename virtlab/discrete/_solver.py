@@ -203,14 +203,30 @@ class _Model:
                 )
 
     # -- continuation ---------------------------------------------------------------------------
+    # largest max-norm distance (angles in rad, lengths and positions in units of the perimeter / 2 pi)
+    # between the tangent predictor and the converged corrector for a continuation step to be accepted
+    corrector_limit = 0.05
+    # a converged contact shorter than this is at the failure point (B = 0), not a state to report
+    contact_floor = 1e-10
+
     def advance(self, state: DiscreteState, spacing: float) -> DiscreteState:
-        """Continue from ``state`` to ``spacing``: tangent predictor, Newton corrector, step halving."""
+        """Continue from ``state`` to ``spacing``: tangent predictor, Newton corrector, step control.
+
+        A step is accepted only if the corrector stays within :attr:`corrector_limit` of the
+        predictor.  Otherwise (or when Newton fails) the step is shortened.  Without this check a
+        long step from a stiff state, such as the force-free state of a fixed-area square or
+        hexagon, which sits about 1e-6 above the feasibility edge where the branch varies like
+        sqrt(R - R_edge), lets Newton converge to another branch at the same spacing (dp = 1362
+        instead of 68 for the square at v = 0.95) without any error.  The next step is sized from
+        the measured predictor error, which grows like h^2.
+        """
         self.check_feasible(spacing)
         n = self.system.layout.size
         current = state
         h = spacing - current.spacing
         if h == 0.0:
             return current
+        min_step = 1e-9 * max(1.0, abs(spacing))
         while True:
             target = current.spacing + h
             if (h > 0 and target > spacing) or (h < 0 and target < spacing):
@@ -218,31 +234,58 @@ class _Model:
             step = target - current.spacing
             predicted_contact = current.contact_lengths + step * self._contact_slopes(current)
             if np.min(predicted_contact) <= 0.0:
-                # the linearised contacts vanish before the target: locate the failure point accurately
-                fail = self.failure(current)
-                if abs(spacing - fail.spacing) <= 1e-9 * fail.spacing:
-                    return fail  # asked for the failure point itself (B = 0)
-                if (step > 0 and spacing >= fail.spacing) or (step < 0 and spacing <= fail.spacing):
-                    raise SolverError(
-                        f"contact length reaches zero at R = {fail.spacing:.10g} before R = {spacing:.10g} (pull-off)",
-                        state=fail,
-                    )
-                step = 0.5 * (self._failure_spacing_from(current) - current.spacing)
+                step = self._towards_failure(current, spacing, step)
+                if isinstance(step, DiscreteState):
+                    return step
                 target = current.spacing + step
-            z = np.concatenate([current.unknowns, current.multipliers]) + step * current.tangent
+            z_pred = np.concatenate([current.unknowns, current.multipliers]) + step * current.tangent
             try:
-                conv = newton(self.system, z[:n], z[n:], target, tol=self.tol, max_iter=20)
-                if np.min([conv.unknowns[self.system.layout.ell(p)] for p in self.cluster.contacts]) <= 0:
-                    raise SolverError("contact length <= 0")
+                conv = newton(self.system, z_pred[:n], z_pred[n:], target, tol=self.tol, max_iter=20)
+                deviation = float(np.max(np.abs(conv.unknowns - z_pred[:n])))
+                if deviation > self.corrector_limit:
+                    raise SolverError(
+                        f"the corrector moved {deviation:.3g} from the predictor (another branch, or the step is too long)"
+                    )
+                contacts = np.array([conv.unknowns[self.system.layout.ell(p)] for p in self.cluster.contacts])
+                at_failure = bool(np.min(contacts) <= self.contact_floor)
+                new_state = None if at_failure else self.finish(conv, target)
             except SolverError as err:
                 h = 0.5 * step
-                if abs(h) < 1e-7 * max(1.0, abs(spacing)):
-                    raise SolverError(f"continuation stalled at R = {current.spacing:.10g} towards R = {spacing:.10g}: {err}", state=current) from None
+                if abs(h) < min_step:
+                    raise SolverError(
+                        f"continuation stalled at R = {current.spacing:.10g} towards R = {spacing:.10g}: {err}",
+                        state=current,
+                    ) from None
                 continue
-            current = self.finish(conv, target)
+            if at_failure:
+                # the target is at (or, with B(R) curving up, just past) the failure point
+                step = self._towards_failure(current, spacing, step)
+                if isinstance(step, DiscreteState):
+                    return step
+                h = step
+                continue
+            current = new_state
             if target == spacing:
                 return current
-            h = 2.0 * step
+            growth = 2.0 if deviation <= 0.0 else min(2.0, max(0.5, math.sqrt(0.25 * self.corrector_limit / deviation)))
+            h = growth * step
+
+    def _towards_failure(self, current: DiscreteState, spacing: float, step: float) -> "float | DiscreteState":
+        """The contacts vanish before ``current.spacing + step``: locate the failure point accurately.
+
+        Returns the failure state when ``spacing`` is the failure point itself (B = 0 there, so no
+        Newton solve at that spacing: the contact pieces would have zero length), raises the
+        pull-off error when ``spacing`` lies beyond it, else returns the step half way to it.
+        """
+        fail = self.failure(current)
+        if abs(spacing - fail.spacing) <= 1e-9 * fail.spacing:
+            return fail
+        if (step > 0 and spacing >= fail.spacing) or (step < 0 and spacing <= fail.spacing):
+            raise SolverError(
+                f"contact length reaches zero at R = {fail.spacing:.10g} before R = {spacing:.10g} (pull-off)",
+                state=fail,
+            )
+        return 0.5 * (fail.spacing - current.spacing)
 
     def _contact_slopes(self, state: DiscreteState) -> np.ndarray:
         lay = self.system.layout
@@ -262,7 +305,13 @@ class _Model:
         n = lay.size
         lengths = np.array([x[lay.ell(p)] for p in range(len(cl.pieces))])
         if np.any(lengths <= 1e-12):
-            raise SolverError(f"a piece length vanished at R = {spacing:.6g} (min {lengths.min():.3e})", state=None)
+            p = int(np.argmin(lengths))
+            kind = "contact" if cl.pieces[p].kind == "contact" else "free arc"
+            raise SolverError(
+                f"a piece length vanished at R = {spacing:.10g}: piece {p} ({kind}) has length {lengths[p]:.3e}"
+                + ("" if kind == "contact" else " (the free arc closes: the cell would touch itself or a neighbour)"),
+                state=None,
+            )
         d_l_dr, f_r = sys.spacing_derivative(x, lam)
         tangent = conv.sensitivity(f_r)
         stiffness = float(f_r @ tangent)  # d^2E/dR^2 = F_R . dz/dR (d^2L/dR^2 = 0)
@@ -479,7 +528,11 @@ class _UnitModel(_Model):
         sys, lay = self.system, self.system.layout
         x, lam, ev = conv.unknowns, conv.multipliers, conv.evaluation
         if min(x[lay.ell(0)], x[lay.ell(1)]) <= 1e-12:
-            raise SolverError(f"a piece length vanished at R = {spacing:.6g}")
+            which = "contact" if x[lay.ell(0)] <= x[lay.ell(1)] else "free arc"
+            raise SolverError(
+                f"a piece length vanished at R = {spacing:.10g}: the {which} has length "
+                f"{2.0 * min(x[lay.ell(0)], x[lay.ell(1)]):.3e}"
+            )
         d_l_dr, f_r = sys.spacing_derivative(x, lam)
         tangent = conv.sensitivity(f_r)
         if sys.areas is not None and constraint_rank_margin(ev) < 1e-9:
