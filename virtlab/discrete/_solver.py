@@ -227,6 +227,7 @@ class _Model:
         if h == 0.0:
             return current
         min_step = 1e-9 * max(1.0, abs(spacing))
+        previous = None
         while True:
             target = current.spacing + h
             if (h > 0 and target > spacing) or (h < 0 and target < spacing):
@@ -253,7 +254,8 @@ class _Model:
                 h = 0.5 * step
                 if abs(h) < min_step:
                     raise SolverError(
-                        f"continuation stalled at R = {current.spacing:.10g} towards R = {spacing:.10g}: {err}",
+                        f"continuation stalled at R = {current.spacing:.10g} towards R = {spacing:.10g}: {err}"
+                        + self._fold_hint(previous, current, spacing),
                         state=current,
                     ) from None
                 continue
@@ -264,11 +266,34 @@ class _Model:
                     return step
                 h = step
                 continue
-            current = new_state
+            previous, current = current, new_state
             if target == spacing:
                 return current
             growth = 2.0 if deviation <= 0.0 else min(2.0, max(0.5, math.sqrt(0.25 * self.corrector_limit / deviation)))
             h = growth * step
+
+    def _fold_hint(self, previous: "DiscreteState | None", current: DiscreteState, spacing: float) -> str:
+        """Why a continuation stalls: a fold (turning point) in R, where |dx/dR| ~ 1/sqrt|R - R_fold|.
+
+        Estimated from the growth of the tangent over the last accepted step: 1/|dx/dR|^2 is
+        linear in R near the fold and vanishes there.
+        """
+        n = self.system.layout.size
+        t2 = float(np.max(np.abs(current.tangent[:n])))
+        if previous is None or t2 < 10.0:
+            return ""
+        t1 = float(np.max(np.abs(previous.tangent[:n])))
+        q1, q2 = t1**-2, t2**-2
+        r1, r2 = previous.spacing, current.spacing
+        if not q2 < q1:
+            return ""
+        r_fold = r2 - q2 * (r2 - r1) / (q2 - q1)
+        if (spacing - r2) * (r_fold - r2) < 0 or abs(r_fold - r2) > abs(spacing - r2):
+            return ""
+        return (
+            f"; the branch turns back (fold in R) at R = {r_fold:.10g}: |dx/dR| = {t2:.3g} and d2E/dR2 = {current.stiffness:.3g} "
+            "diverge there, so no state of this branch lies beyond it (another branch continues from the fold)"
+        )
 
     def _towards_failure(self, current: DiscreteState, spacing: float, step: float) -> "float | DiscreteState":
         """The contacts vanish before ``current.spacing + step``: locate the failure point accurately.
