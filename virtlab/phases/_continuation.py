@@ -21,11 +21,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as sla
 
 from ..discrete._newton import kkt_matrix
 from ..errors import SolverError
-from ._problem import Parameter, PeriodicProblem, Point, check_regular, rank_margin, solve_at
+from ._problem import Parameter, PeriodicProblem, Point, check_regular, solve_at
 from ._stationary import Spectrum, spectrum_at
 
 MULTIPLIER_WEIGHT = 1e-2

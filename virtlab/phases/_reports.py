@@ -389,7 +389,75 @@ def _figure_square(path, rp, relax) -> None:
     plt.close(fig)
 
 
-def write_phase_reports(out_root: pathlib.Path) -> dict:
+def phase_map_report(out: pathlib.Path, volumes=(0.6, 0.7, 0.8, 0.85), adhesions=(3.0, 4.0, 6.0, 8.0), order: int = 16) -> list[dict]:
+    """Phase map of the chain over (v, omega): where staircase, D2 and zig-zag sit relative to R_s, and the barrier."""
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for omega in adhesions:
+        for v in volumes:
+            r_s = spacing_edge(v)
+            row = {"omega": omega, "v": v, "v* (Eq. 46)": f"{estimates.optimal_reduced_volume(omega):.4f}", "R_s": f"{r_s:.6f}"}
+            try:
+                ph = chain_phases(v, omega, order=order, saddle_points=0, zigzag_depth=0.005)
+                pr = ph.problem
+                p, z = summarise(pr, ph.staircase_birth), summarise(pr, ph.zigzag_birth)
+                b = summarise(pr, ph.optimum) if ph.optimum is not None else None
+                barrier, note = _barrier(ph)
+                row.update({
+                    "phase at R > R_p": "staircase" if all(bp.index == 0 for bp in ph.staircase[:-2]) else "staircase (unstable parts)",
+                    "phase at R_z < R < R_p": "D2" if all(bp.index == 0 for bp in ph.symmetric[2:-2]) else "D2 (unstable parts)",
+                    "phase at R < R_z": "zig-zag" if all(bp.index == 0 for bp in ph.zigzag[3:]) else "zig-zag (unstable parts)",
+                    "R_p - R_s": f"{p.spacing - r_s:.3e}", "R* - R_s": f"{b.spacing - r_s:.3e}" if b else "",
+                    "R_z - R_s": f"{z.spacing - r_s:.3e}", "E(R*)": f"{b.energy:.6f}" if b else "",
+                    "E_t (Eq. 45)": f"{estimates.chain_stadium(v, omega).energy:.6f}",
+                    "dp staircase": f"{summarise(pr, ph.staircase[0]).pressure_difference:.3f}",
+                    "dp zig-zag": f"{summarise(pr, ph.zigzag[-1]).pressure_difference:.3f}",
+                    "barrier": f"{barrier:.1e}", "note": note,
+                })
+            except SolverError as err:
+                row.update({"phase at R > R_p": "", "phase at R_z < R < R_p": "", "phase at R < R_z": "", "R_p - R_s": "", "R* - R_s": "",
+                            "R_z - R_s": "", "E(R*)": "", "E_t (Eq. 45)": f"{estimates.chain_stadium(v, omega).energy:.6f}",
+                            "dp staircase": "", "dp zig-zag": "", "barrier": "", "note": f"not found: {str(err)[:160]}"})
+            rows.append(row)
+    _write_csv(out / "phase_map.csv", rows)
+    _figure_phase_map(out / "phase_map.png", rows)
+    head = list(rows[0])
+    md = [f"# Chain phase map over (v, omega) (N+1 = {order + 1}, two cells per period)", "",
+          "At each (v, omega): the staircase exists for R > R_p, the D2 state for R_z < R < R_p, and the zig-zag for",
+          "R < R_z. All three spacings are given relative to R_s = 2 - 2 sqrt(1 - v) (Eq. 44). R* is the spacing of least",
+          "energy (F = 0, on D2).", "",
+          "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    md += ["| " + " | ".join(str(r[k]) for k in head) + " |" for r in rows]
+    (out / "README.md").write_text("\n".join(md) + "\n")
+    return rows
+
+
+def _figure_phase_map(path, rows) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 4))
+    omega = np.linspace(1.5, 9, 200)
+    ax.plot((2 * np.sqrt(omega) - 1) / omega, omega, "k-", lw=1, label="v* (Eq. 46): stadium is the dp = 0 cell")
+    ok = [r for r in rows if r["R* - R_s"]]
+    bad = [r for r in rows if not r["R* - R_s"]]
+    if ok:
+        sc = ax.scatter([r["v"] for r in ok], [r["omega"] for r in ok], c=[np.log10(float(r["R_p - R_s"]) - float(r["R_z - R_s"])) for r in ok], cmap="viridis", s=60)
+        fig.colorbar(sc, ax=ax, label="log10 (R_p - R_z): width of the D2 window")
+    if bad:
+        ax.plot([r["v"] for r in bad], [r["omega"] for r in bad], "rx", label="not found")
+    ax.set_xlabel("v")
+    ax.set_ylabel("omega")
+    ax.set_title("staircase (R > R_p) | D2 | zig-zag (R < R_z); no barrier where found", fontsize=7)
+    ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_phase_reports(out_root: pathlib.Path, *, phase_map: bool = True) -> dict:
     """Write ``reports/phases_chain/``, ``phases_chain_volumes/``, ``phases_optimum_volume/`` and ``phases_square/``."""
     reports = pathlib.Path(out_root) / "reports"
     return {
@@ -397,4 +465,5 @@ def write_phase_reports(out_root: pathlib.Path) -> dict:
         "square": square_report(reports / "phases_square"),
         "volumes": volumes_report(reports / "phases_chain_volumes"),
         "optimum_volume": optimum_volume_report(reports / "phases_optimum_volume"),
+        "phase_map": phase_map_report(reports / "phases_chain_map") if phase_map else None,
     }
