@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import estimates
+from ..discrete._threads import one_thread
 from ..errors import SolverError
 from ._continuation import Branch, BranchPoint, Continuation, Event
 from ._problem import PeriodicProblem, Point, solve_at
@@ -179,6 +180,7 @@ def start_spacing_for(volume: float) -> float:
     return START_SPACING if volume < 0.85 else spacing_edge(min(volume + 0.08, 0.995))
 
 
+@one_thread
 def chain_phases(
     volume: float,
     adhesion: float,
@@ -244,6 +246,7 @@ def chain_phases(
     return ChainPhases(problem, volume, adhesion, staircase, symmetric, symmetric_saddle, zigzag, p_event.at, z_event.at, optimum, at_points)
 
 
+@one_thread
 def optimal_spacing_state(volume: float, adhesion: float, *, order: int = 16) -> tuple[PeriodicProblem, BranchPoint]:
     """The chain's least-energy state over R at fixed v (one cell per period): the D2 state with F = 0.
 

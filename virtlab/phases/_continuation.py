@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..discrete._newton import kkt_matrix
+from ..discrete._threads import one_thread
 from ..errors import SolverError
 from ._problem import Parameter, PeriodicProblem, Point, check_regular, solve_at
 from ._stationary import Spectrum, spectrum_at
@@ -162,11 +163,13 @@ class Continuation:
         spec = spectrum_at(self.problem, point, self.spectrum_count)
         return BranchPoint(point, tangent, spec, self.bordered_sign(point, tangent))
 
+    @one_thread
     def begin(self, point: Point, sign: float = 1.0, direction: np.ndarray | None = None) -> BranchPoint:
         t = self.tangent(point, direction, sign)
         return self._branch_point(point, t)
 
     # -- the walk ----------------------------------------------------------------------------------
+    @one_thread
     def run(
         self,
         start: BranchPoint,
@@ -280,6 +283,7 @@ class Continuation:
         d = -(q @ wt) * phi + (phi @ wt) * q
         return d / np.sqrt(d @ (self.weight * d))
 
+    @one_thread
     def switch(self, event: Event, eps: float = 1e-2, sign: float = 1.0) -> BranchPoint:
         """The first point of the new branch at a bifurcation: ``d . W (y - y_b) = sign eps`` with ``F = 0``."""
         d = sign * event.direction

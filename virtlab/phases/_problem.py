@@ -25,6 +25,7 @@ from ..discrete._graph import Cluster, periodic_lattice
 from ..discrete._initial import start_vector
 from ..discrete._kkt import Evaluation, KKTSystem, Layout
 from ..discrete._newton import initial_multipliers, newton
+from ..discrete._threads import one_thread
 from ..errors import SolverError
 from ..lattice import get_lattice
 
@@ -230,6 +231,7 @@ def rank_margin(ev: Evaluation) -> float:
     return float(sv[-1] / sv[0])
 
 
+@one_thread
 def solve_at(problem: PeriodicProblem, point: Point, *, tol: float = 1e-11, max_iter: int = 40) -> Point:
     """Newton on the KKT system at the point's fixed parameters (residual-norm merit: saddles too).
 

@@ -13,6 +13,7 @@ import time
 import numpy as np
 
 from .. import estimates
+from ..discrete._threads import one_thread
 from ..errors import SolverError
 from ._chain import ChainPhases, StateSummary, chain_phases, optimal_spacing_state, spacing_edge, summarise
 
@@ -457,6 +458,7 @@ def _figure_phase_map(path, rows) -> None:
     plt.close(fig)
 
 
+@one_thread
 def write_phase_reports(out_root: pathlib.Path, *, phase_map: bool = True) -> dict:
     """Write ``reports/phases_chain/``, ``phases_chain_volumes/``, ``phases_optimum_volume/`` and ``phases_square/``."""
     reports = pathlib.Path(out_root) / "reports"

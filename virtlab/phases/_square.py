@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import analytic, estimates
+from ..discrete._threads import one_thread
 from ..errors import SolverError
 from ..roots import bracketed_newton
 from ._chain import summarise, zero_force_along
@@ -61,6 +62,7 @@ def d4_state(problem: PeriodicProblem, volume: float, adhesion: float) -> Point:
     return solve_at(problem, Point(pt.z, pt.spacing, volume, adhesion))
 
 
+@one_thread
 def rhombus_phase(volume: float = 0.94, adhesion: float = 4.0, *, order: int = 16) -> RhombusPhase:
     problem = PeriodicProblem("square", 1, order=order)
     start = d4_state(problem, volume, adhesion)
@@ -97,6 +99,7 @@ def _forces(problem, guess, rx, ry):
     return p, pt, np.array(p.period_forces(pt))
 
 
+@one_thread
 def relax_two_periods(problem: PeriodicProblem, point: Point, offset: float = 2e-3, *, h: float = 1e-6, tol: float = 1e-9, max_iter: int = 20) -> TwoPeriodRelaxation:
     """Newton on (dE/dRx, dE/dRy) = 0 from ``Rx = R + offset``, ``Ry = R - offset`` (warm starts; FD Jacobian)."""
     rx, ry = point.spacing + offset, point.spacing - offset
@@ -139,6 +142,7 @@ def period_hessian(problem: PeriodicProblem, point: Point, h: float = 1e-5) -> n
     return 0.5 * (hess + hess.T)
 
 
+@one_thread
 def descend_two_periods(problem: PeriodicProblem, point: Point, *, kick: float = 1e-3, steps: int = 12, max_step: float = 5e-3, h: float = 1e-6) -> list[dict]:
     """Saddle-free Newton on E(Rx, Ry) (Hessian eigenvalues replaced by their moduli) from a small kick
     along Rx - Ry: follows the energy downhill where Newton itself would return to a saddle."""

@@ -21,6 +21,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..discrete._kkt import Evaluation, KKTSystem
+from ..discrete._threads import one_thread
 from ..errors import SolverError
 from ._problem import PeriodicProblem, Point
 
@@ -65,6 +66,7 @@ def constrained_spectrum(ev: Evaluation, metric: np.ndarray, count: int | None =
     return Spectrum(mu, z @ u, 1e-9 * scale)
 
 
+@one_thread
 def spectrum_at(problem: PeriodicProblem, point: Point, count: int | None = 12) -> Spectrum:
     sys = problem.system(point.volume, point.adhesion)
     ev = sys.evaluate(point.z[: problem.size], point.z[problem.size :], point.spacing)
@@ -84,6 +86,7 @@ def project_onto_constraints(system: KKTSystem, x: np.ndarray, spacing: float, t
     raise SolverError("projection onto the constraints did not converge")
 
 
+@one_thread
 def energy_along(problem: PeriodicProblem, point: Point, direction: np.ndarray, eps: float) -> float:
     """``E(P(x + eps d)) - E(x)`` per period, with ``P`` the projection back onto the constraints."""
     sys = problem.system(point.volume, point.adhesion)
