@@ -14,6 +14,7 @@ import pytest
 from virtlab import analytic
 
 from .quad_baseline import curve as quad_curve
+from ._timing import best_of
 
 OMEGA = 4.0
 NEIGHBOURS = {"chain": 2, "square": 4, "hexagonal": 6}
@@ -26,14 +27,6 @@ def _spacings(lattice: str) -> np.ndarray:
     return np.linspace(r_start, r_fail * (1 - 1e-9), 200)
 
 
-def _best_of(fn, repeats: int = 3) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
-
 
 @pytest.mark.parametrize("lattice", list(NEIGHBOURS))
 def test_analytic_curve_is_50x_faster_than_quad_at_1e10(benchmark, lattice):
@@ -45,8 +38,8 @@ def test_analytic_curve_is_50x_faster_than_quad_at_1e10(benchmark, lattice):
         scale = np.maximum(np.abs(ref[key]), 1.0)
         assert np.max(np.abs(getattr(ours, key) - ref[key]) / scale) <= 1e-10, key
 
-    t_ours = _best_of(lambda: analytic.states_at_spacing(lattice, OMEGA, spacings), repeats=5)
-    t_quad = _best_of(lambda: quad_curve(NEIGHBOURS[lattice], OMEGA, spacings), repeats=1)
+    t_ours = best_of(lambda: analytic.states_at_spacing(lattice, OMEGA, spacings), repeats=5)
+    t_quad = best_of(lambda: quad_curve(NEIGHBOURS[lattice], OMEGA, spacings), repeats=1)
     ratio = t_quad / t_ours
     benchmark.extra_info.update({"quad_seconds": t_quad, "virtlab_seconds": t_ours, "speedup": ratio})
     print(f"\n{lattice}: virtlab {t_ours * 1e3:.2f} ms, quad {t_quad * 1e3:.0f} ms, speed-up {ratio:.0f}x")

@@ -9,7 +9,6 @@ less than 50 cold starts.
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -17,19 +16,12 @@ import pytest
 from virtlab import analytic
 from virtlab.discrete import DiscreteSolver
 from virtlab.scene import Scene
+from ._timing import best_of
 
 NODES = 17
 OMEGA = 4.0
 AREA = {"chain": (0.9, 1.45, 1.9), "square": (0.98, 1.9, 2.0), "hexagonal": (0.99, 1.96, 2.02)}
 
-
-def _best_of(fn, repeats: int = 5) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def _range(lattice: str) -> tuple[float, float]:
@@ -52,10 +44,10 @@ def test_warm_started_relaxation_beats_a_cold_start(benchmark, lattice):
         return solver.relax(scene, [spacing[0]])
 
     benchmark.pedantic(warm_step, rounds=20, iterations=1)
-    warm = _best_of(warm_step, 10)
+    warm = best_of(warm_step, 10)
     # a cold start from a generic shape (straight contacts, circular arcs); the analytic start at
     # dp = 0 is itself the solution to ~1e-9 and would not measure the continuation
-    cold = _best_of(lambda: DiscreteSolver(NODES, stability=False, initial_shape="rounded").relax(scene, [spacing[0]]), 3)
+    cold = best_of(lambda: DiscreteSolver(NODES, stability=False, initial_shape="rounded").relax(scene, [spacing[0]]), 3)
     assert warm < 0.8 * cold, (warm, cold)
 
 
@@ -71,8 +63,8 @@ def test_fifty_point_curve_with_fixed_area(benchmark, lattice):
 
     states = benchmark.pedantic(curve, rounds=2, iterations=1)
     assert len(states) == 50 and np.all(np.isfinite(states.pressure_difference))
-    whole = _best_of(curve, 1)
-    single = _best_of(lambda: DiscreteSolver(NODES, stability=False).relax(scene, spacings[:1]), 2)
+    whole = best_of(curve, 1)
+    single = best_of(lambda: DiscreteSolver(NODES, stability=False).relax(scene, spacings[:1]), 2)
     # continuation: 50 points cost far less than 50 independent starts
     assert whole < 0.5 * 50 * single, (whole, single)
 
@@ -84,8 +76,8 @@ def test_stability_eigenvalue_costs_less_than_the_relaxation_twice(benchmark):
     spacings = np.linspace(r0, r0 + 0.5 * (r_fail - r0), 20)
     with_eig = benchmark.pedantic(lambda: DiscreteSolver(NODES, stability=True).relax(scene, spacings), rounds=2, iterations=1)
     assert with_eig.min_eigenvalue is not None
-    t_with = _best_of(lambda: DiscreteSolver(NODES, stability=True).relax(scene, spacings), 2)
-    t_without = _best_of(lambda: DiscreteSolver(NODES, stability=False).relax(scene, spacings), 2)
+    t_with = best_of(lambda: DiscreteSolver(NODES, stability=True).relax(scene, spacings), 2)
+    t_without = best_of(lambda: DiscreteSolver(NODES, stability=False).relax(scene, spacings), 2)
     assert t_with < 3.0 * t_without, (t_with, t_without)
 
 
@@ -96,6 +88,6 @@ def test_reduced_domain_is_faster_than_the_full_cell(benchmark, lattice):
     scene = Scene(lattice, OMEGA)
     spacings = np.linspace(r0, r0 + 0.9 * (r_fail - r0), 20)
     benchmark.pedantic(lambda: DiscreteSolver(NODES, symmetry="reduced").relax(scene, spacings), rounds=3, iterations=1)
-    t_reduced = _best_of(lambda: DiscreteSolver(NODES, symmetry="reduced").relax(scene, spacings), 3)
-    t_full = _best_of(lambda: DiscreteSolver(NODES, stability=False).relax(scene, spacings), 3)
+    t_reduced = best_of(lambda: DiscreteSolver(NODES, symmetry="reduced").relax(scene, spacings), 3)
+    t_full = best_of(lambda: DiscreteSolver(NODES, stability=False).relax(scene, spacings), 3)
     assert t_reduced < 0.7 * t_full, (t_reduced, t_full)

@@ -180,12 +180,5 @@ def load_protocol(source: str | Path | dict[str, Any], overrides: list[str] | tu
     if isinstance(source, dict):
         data = source
     else:
-        path = Path(source)
-        try:
-            text = path.read_text()
-        except FileNotFoundError:
-            raise InputError(str(path), "no such protocol file") from None
-        except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-            raise InputError(str(path), f"cannot read the protocol file ({exc.__class__.__name__})") from None
-        data = _schema.read_yaml_text(text, str(path))
+        data, _ = _schema.read_yaml_file(source, "protocol")
     return Protocol.from_dict(_schema.apply_overrides(data, list(overrides)))

@@ -62,6 +62,20 @@ def read_yaml_text(text: str, source: str) -> dict[str, Any]:
     return data
 
 
+def read_yaml_file(path, what: str) -> tuple[dict[str, Any], str]:
+    """Read a YAML mapping from ``path``; errors name the file and say it is a ``what`` file."""
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise InputError(str(path), f"no such {what} file") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise InputError(str(path), f"cannot read the {what} file ({exc.__class__.__name__})") from None
+    return read_yaml_text(text, str(path)), text
+
+
 def apply_overrides(data: dict[str, Any], overrides: list[str] | tuple[str, ...]) -> dict[str, Any]:
     """Apply ``key=value`` overrides (dotted keys for nested fields, values parsed as YAML)."""
     data = copy.deepcopy(data)

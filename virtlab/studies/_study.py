@@ -129,14 +129,7 @@ def expand_values(field: str, spec: Any) -> list[Any]:
 
 
 def _read_mapping(path: Path) -> tuple[dict[str, Any], str]:
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise InputError(str(path), "no such study file") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise InputError(str(path), f"cannot read the study file ({exc.__class__.__name__})") from None
-    data = _schema.read_yaml_text(text, str(path))
-    return data, text
+    return _schema.read_yaml_file(path, "study")
 
 
 def load_study(path: str | Path) -> Study:
