@@ -206,11 +206,17 @@ def chain_phases(
         if br.stopped.startswith("reached"):
             at_points["a"] = br.points[-1]
             first = br.points[-1]
-    br = cont.run(first, stop_at=r_s - 0.1, step=0.01, max_points=300, stop_on_bifurcation=True)
-    if br.stopped != "bifurcation":
-        raise SolverError(f"the staircase did not meet the D2 branch: {br.stopped}")
-    staircase += br.points[:-1]
-    p_event = br.bifurcations[-1]
+    for _ in range(6):  # branch points on the way with the tilt still finite (period doubling) are passed
+        br = cont.run(first, stop_at=r_s - 0.1, step=0.01, max_points=300, stop_on_bifurcation=True)
+        if br.stopped != "bifurcation":
+            raise SolverError(f"the staircase did not meet the D2 branch: {br.stopped}")
+        staircase += br.points[:-1]
+        p_event = br.bifurcations[-1]
+        if float(np.max(np.abs(problem.contact_tilts(p_event.at.point)))) < 1e-3:
+            break
+        first = cont.run(br.points[-1], step=1e-3, max_points=2, locate=False).points[-1]
+    else:
+        raise SolverError("no pitchfork with the untilted (D2) branch on the staircase")
     # D2 branch below R_p, to its zig-zag pitchfork
     d2 = cont.switch(p_event, eps=3e-3, sign=1.0)
     if d2.point.spacing > p_event.at.point.spacing:
