@@ -56,8 +56,12 @@ def load_curve(result: Result, boundary: pd.DataFrame | None, path: Path) -> Non
     plt.close(fig)
 
 
-def paper_panels(result: Result, dense: pd.DataFrame | None, path: Path) -> None:
-    """The four panels of the paper's Fig. 4 (chain) or Fig. 5 (square / hexagonal)."""
+def paper_panels(result: Result, dense: pd.DataFrame | None, path: Path, companion: pd.DataFrame | None = None) -> None:
+    """The four panels of the paper's Fig. 4 (chain) or Fig. 5 (square / hexagonal).
+
+    Fig. 5 shows the square and hexagonal lattices together: ``companion`` is the dense summary of
+    the other lattice, drawn dashed.
+    """
     chain = result.protocol.response == "force"
     s = result.summary
     modulus, modulus_label = ("youngs_modulus", "Young's modulus Y") if chain else ("bulk_modulus", "bulk modulus K_A")
@@ -68,13 +72,21 @@ def paper_panels(result: Result, dense: pd.DataFrame | None, path: Path) -> None
         axes.flat[[0, 2, 3]], [(modulus, modulus_label), (strain_col, strain_label), (strength, strength_label)], "acd"
     ):
         if dense is not None:
-            ax.plot(dense["omega"], dense[col].astype(float), "-", color="C0", lw=1.2, label="virtlab (dense)")
+            ax.plot(dense["omega"], dense[col].astype(float), "-", color="C0", lw=1.2, label=f"{result.protocol.lattice.name} lattice (dense ω)")
         ax.plot(s["omega"], s[col].astype(float), "o", color="C1", ms=5, label="protocol's omega")
+        if companion is not None:
+            ax.plot(companion["omega"], companion[col].astype(float), "--", color="0.4", lw=1.1,
+                    label=f"{companion['lattice'].iloc[0]} lattice (analytic)")
         ax.set_xlabel("adhesion potential ω")
         ax.set_ylabel(label)
         ax.set_title(f"({tag})", loc="left", fontsize=9)
         ax.legend(fontsize=7, frameon=False)
     _curves(axes[0, 1], result, dense)
+    if companion is not None:
+        fx, fy = ("failure_strain", "failure_force") if chain else ("failure_area_strain", "failure_pressure")
+        axes[0, 1].plot(companion[fx], companion[fy].astype(float), ":", color="0.4", lw=1.1,
+                        label=f"failure boundary, {companion['lattice'].iloc[0]}")
+        axes[0, 1].legend(fontsize=7, frameon=False)
     axes[0, 1].set_title("(b)", loc="left", fontsize=9)
     figure = "Fig. 4" if chain else "Fig. 5"
     fig.suptitle(f"{figure} of the seed paper, recomputed: {result.protocol.lattice.name} lattice", fontsize=11)

@@ -25,6 +25,14 @@ def _dense_summary(result: Result):
     return summary_over_adhesion(AnalyticSolver(), result.protocol.lattice, omegas), note
 
 
+def _companion_lattice(result: Result, dense):
+    """Fig. 5 overlays the square and hexagonal lattices: the other one, on the same omegas."""
+    if dense is None or result.protocol.lattice.name == "chain":
+        return None
+    other = "hexagonal" if result.protocol.lattice.name == "square" else "square"
+    return summary_over_adhesion(AnalyticSolver(), other, dense["omega"].to_numpy())
+
+
 def _other_lattice_summary(result: Result):
     """Square vs hexagonal bulk modulus at the same omegas (the paper's claim under Fig. 5a)."""
     name = result.protocol.lattice.name
@@ -75,7 +83,8 @@ def write_report(result: Result, out_dir: Path | str) -> Path:
             figures["Load curve, failure points marked x"] = curve_name
             if len(result.protocol.omega) > 1 or dense is not None:
                 panels = "fig4_panels.png" if result.protocol.response == "force" else "fig5_panels.png"
-                _figures.paper_panels(result, dense, tmp / panels)
+                companion = _companion_lattice(result, dense)
+                _figures.paper_panels(result, dense, tmp / panels, companion)
                 figures["The paper's Fig. 4 panels" if panels.startswith("fig4") else "The paper's Fig. 5 panels"] = panels
             if result.protocol.reduced_volume is not None:
                 _figures.pressure_difference(result, tmp / "pressure_difference.png")
