@@ -16,12 +16,27 @@ Quick start::
     sweep.results           # pandas DataFrame, one row per point (and omega)
 """
 
-from ._compare import Fit, Measurements, compare_files, fit_measurements, load_protocol_with_units, read_measurements, synthesize_curve
-from ._compare_report import write_comparison_report
-from ._report import write_study_report
-from ._store import PointOutcome, StudyStore
-from ._study import Point, Study, expand_values, load_study, point_key
-from ._sweep import SweepResult, export_tables, run_point, run_study
+# Public names resolve on first use (PEP 562): the CLI imports ``virtlab.studies._cli`` at start-up
+# to register its subcommands, and must not pay for matplotlib, SciPy's optimiser or SQLite then.
+_WHERE = {
+    "Fit": "_compare", "Measurements": "_compare", "compare_files": "_compare", "fit_measurements": "_compare",
+    "load_protocol_with_units": "_compare", "read_measurements": "_compare", "synthesize_curve": "_compare",
+    "write_comparison_report": "_compare_report", "write_study_report": "_report",
+    "PointOutcome": "_store", "StudyStore": "_store",
+    "Point": "_study", "Study": "_study", "expand_values": "_study", "load_study": "_study", "point_key": "_study",
+    "SweepResult": "_sweep", "export_tables": "_sweep", "run_point": "_sweep", "run_study": "_sweep",
+}
+
+
+def __getattr__(name: str):
+    if name not in _WHERE:
+        raise AttributeError(f"module 'virtlab.studies' has no attribute {name!r}")
+    from importlib import import_module
+
+    value = getattr(import_module(f".{_WHERE[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "Fit",
