@@ -130,9 +130,11 @@ class Protocol:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Protocol":
-        from ..units import resolve_omega  # omega may follow from a physical adhesion energy
+        if isinstance(data, dict) and data.get("units") is not None:
+            from ..units import resolve_omega  # omega may follow from a physical adhesion energy (pint)
 
-        clean = _schema.validate(resolve_omega(data))
+            data = resolve_omega(data)
+        clean = _schema.validate(data)
         kind_cls = _KINDS[clean["protocol"]]
         return kind_cls(
             name=clean["name"],
