@@ -1,0 +1,286 @@
+"""Four neighbours (square lattice, rhombus phase) against six (hexagonal lattice) as v falls (paper Fig. 15).
+
+For each v both lattices are brought to their least energy over the spacing R at fixed area, one cell
+per period, equal periods:
+
+* square: the D4 cell with dp = 0 and area pi v (:func:`._square.d4_state`) is a saddle at fixed R; it is
+  kicked along its unstable mode (the contacts turn alike) and descended with R free
+  (:func:`._descent.descend`): the stable rhombus state with F = dE/dR = 0;
+* hexagonal: the dp = 0 D6 cell at R = 1.9 (v = 0.973, stable) is walked in v by the same descent with R
+  free, from one v to the next; wherever the state reached is unstable it is kicked along its unstable
+  mode(s) and descended again, and a few kicks along the softest modes test for a lower minimum.
+
+Every state reported is checked: residual of the full KKT system with F = 0, area residual, index of the
+constrained Hessian at fixed R and with R free, and overlap of the cell's outline with its periodic
+images (the model has no non-overlap constraint between neighbours' free arcs).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..discrete._graph import unit_vectors
+from ..discrete._threads import one_thread
+from ..errors import SolverError
+from ._descent import descend, spacing_free_eigenvalues
+from ._problem import PeriodicProblem, Point
+from ._square import d4_state
+from ._stationary import spectrum_at
+
+HEX_START_SPACING = 1.9
+VERBOSE = False
+
+
+@dataclass(frozen=True)
+class LatticeState:
+    """One stationary state with its checks (per cell)."""
+
+    lattice: str
+    volume: float
+    adhesion: float
+    order: int
+    spacing: float
+    energy: float
+    force: float
+    pressure_difference: float
+    kkt_residual: float
+    area_residual: float
+    index: int  # constrained Hessian at fixed R
+    lowest_eigenvalue: float
+    lowest_eigenvalue_free_spacing: float  # with R an unknown too
+    contact_lengths: tuple[float, ...]
+    contact_straightness: float  # largest distance of a contact point from its chord
+    overlap_depth: float  # largest depth of a neighbour's free-arc point inside the cell (0: none)
+    point: Point | None = None
+
+    @property
+    def stable(self) -> bool:
+        return self.index == 0 and self.lowest_eigenvalue_free_spacing > 0
+
+    @property
+    def overlaps(self) -> bool:
+        return self.overlap_depth > 1e-9
+
+    @property
+    def physical(self) -> bool:
+        return self.stable and not self.overlaps
+
+    @property
+    def neighbours_touching(self) -> int:
+        return 2 * sum(1 for b in self.contact_lengths if b > 1e-6)
+
+
+def lattice_vectors(problem: PeriodicProblem, spacing: float) -> list[np.ndarray]:
+    """The two lattice vectors of the period (square: R e_x, aspect R e_y; hexagonal: R (1, 0), R (1/2, sqrt3/2))."""
+    units = unit_vectors(problem.lattice)
+    if problem.lattice.name == "square":
+        return [spacing * np.array(units[0]), spacing * problem.aspect * np.array(units[1])]
+    if problem.lattice.name == "hexagonal":
+        return [spacing * np.array(units[0]), spacing * np.array(units[1])]
+    return [spacing * np.array(units[0])]
+
+
+def _winding(polygon: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Winding number of the closed polygon (last vertex = first) about each point."""
+    a = polygon[None, :-1, :] - pts[:, None, :]
+    b = polygon[None, 1:, :] - pts[:, None, :]
+    cross = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    dot = a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
+    return np.sum(np.arctan2(cross, dot), axis=1) / (2 * math.pi)
+
+
+def _distance_to_polyline(polygon: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    a, b = polygon[:-1], polygon[1:]
+    ab = b - a
+    t = np.clip(np.einsum("pkd,kd->pk", pts[:, None, :] - a[None], ab) / np.maximum(np.einsum("kd,kd->k", ab, ab), 1e-300), 0.0, 1.0)
+    proj = a[None] + t[..., None] * ab[None]
+    return np.min(np.linalg.norm(pts[:, None, :] - proj, axis=2), axis=1)
+
+
+def overlap_depth(problem: PeriodicProblem, point: Point, samples: int = 60, images: int = 2) -> float:
+    """Largest depth by which a periodic neighbour's free-arc point lies inside the cell (0 if none).
+
+    Polygon test on the finely sampled outline: the free arcs of every image ``i a1 + j a2``
+    (|i|, |j| <= ``images``, not the cell itself) against the cell's closed outline (winding number),
+    the depth being the distance to the outline.  Shared contacts are one curve and are not tested.
+    The cell's own free arcs are tested against its outline too (self-intersection, as a non-simple
+    outline gives a winding number away from 0 and 1 at points near it).
+    """
+    sys = problem.system(point.volume, point.adhesion)
+    outline = problem.outlines(point, 64)[0]
+    u = np.linspace(0.02, 0.98, samples)
+    free = [p for p, piece in enumerate(problem.cluster.pieces) if piece.kind == "free"]
+    arc = np.vstack([sys.positions(point.z[: problem.size], p, (0.0, 0.0), point.spacing, u) for p in free])
+    vecs = lattice_vectors(problem, point.spacing)
+    shifts = []
+    rng = range(-images, images + 1)
+    if len(vecs) == 2:
+        shifts = [i * vecs[0] + j * vecs[1] for i in rng for j in rng if (i, j) != (0, 0)]
+    else:
+        shifts = [i * vecs[0] for i in rng if i != 0]
+    depth = 0.0
+    for s in shifts:
+        pts = arc + s
+        near = np.linalg.norm(pts - outline.mean(axis=0), axis=1) < 2.5 * point.spacing
+        if not np.any(near):
+            continue
+        pts = pts[near]
+        inside = np.abs(_winding(outline, pts)) > 0.5
+        if np.any(inside):
+            depth = max(depth, float(np.max(_distance_to_polyline(outline, pts[inside]))))
+    return depth
+
+
+def contact_straightness(problem: PeriodicProblem, point: Point) -> float:
+    """Largest distance of a contact's points from its chord (0 for straight contacts)."""
+    sys = problem.system(point.volume, point.adhesion)
+    worst = 0.0
+    for p in problem.cluster.contacts:
+        pts = sys.positions(point.z[: problem.size], p, (0.0, 0.0), point.spacing, np.linspace(0.0, 1.0, 101))
+        chord = pts[-1] - pts[0]
+        length = float(np.linalg.norm(chord))
+        if length < 1e-12:
+            continue
+        normal = np.array([-chord[1], chord[0]]) / length
+        worst = max(worst, float(np.max(np.abs((pts - pts[0]) @ normal))))
+    return worst
+
+
+def full_residual(problem: PeriodicProblem, point: Point) -> float:
+    """max |(grad L, F, g)| -- the KKT residual with the force equation F = dE/dR = 0 appended."""
+    return float(max(np.max(np.abs(problem.residual(point))), abs(problem.force_per_cell(point) * problem.cells)))
+
+
+def describe(problem: PeriodicProblem, point: Point, keep_point: bool = True) -> LatticeState:
+    spec = spectrum_at(problem, point, 4)
+    free = spacing_free_eigenvalues(problem, point, 2)
+    return LatticeState(
+        lattice=problem.lattice.name,
+        volume=point.volume,
+        adhesion=point.adhesion,
+        order=problem.order,
+        spacing=point.spacing,
+        energy=problem.energy_per_cell(point),
+        force=problem.force_per_cell(point),
+        pressure_difference=float(np.mean(problem.pressure_differences(point))),
+        kkt_residual=full_residual(problem, point),
+        area_residual=float(np.max(np.abs(problem.areas(point) - math.pi * point.volume))),
+        index=spec.index,
+        lowest_eigenvalue=float(spec.eigenvalues[0]),
+        lowest_eigenvalue_free_spacing=float(free[0]),
+        contact_lengths=tuple(float(b) for b in problem.contact_lengths(point)),
+        contact_straightness=contact_straightness(problem, point),
+        overlap_depth=overlap_depth(problem, point),
+        point=point if keep_point else None,
+    )
+
+
+def _stabilise(problem: PeriodicProblem, point: Point, eps: float = 0.05, rounds: int = 4) -> Point:
+    """Kick along the unstable mode (fixed R, or with R free) and descend until the state is stable with R free."""
+    for _ in range(rounds):
+        spec = spectrum_at(problem, point, 4)
+        if spec.index == 0 and spacing_free_eigenvalues(problem, point, 1)[0] > 0:
+            return point
+        direction = spec.directions[:, 0] if spec.index > 0 else None
+        if direction is None:  # unstable only in R: the descent with R free moves R
+            point = descend(problem, Point(point.z, point.spacing * (1 + 1e-3), point.volume, point.adhesion), free_spacing=True)
+            continue
+        candidates = []
+        for sign in (1.0, -1.0):
+            try:
+                candidates.append(descend(problem, point, sign * direction, eps, free_spacing=True))
+            except SolverError:
+                continue
+        if not candidates:
+            raise SolverError("both kicks along the unstable mode failed")
+        point = min(candidates, key=problem.energy_per_cell)
+    raise SolverError("no stable state reached by kicks along the unstable modes")
+
+
+def _explore(problem: PeriodicProblem, point: Point, modes: int = 3, eps: float = 0.2) -> Point:
+    """Kicks of size ``eps`` along the softest modes and descent: keep the lowest stable minimum found."""
+    best, e_best = point, problem.energy_per_cell(point)
+    spec = spectrum_at(problem, point, modes)
+    for k in range(modes):
+        for s in (1.0, -1.0):
+            try:
+                cand = _stabilise(problem, descend(problem, point, s * spec.directions[:, k], eps, free_spacing=True))
+            except SolverError:
+                continue
+            e = problem.energy_per_cell(cand)
+            if e < e_best - 1e-9:
+                best, e_best = cand, e
+    return best
+
+
+@one_thread
+def square_optimum(volume: float, adhesion: float = 4.0, *, order: int = 16, start: Point | None = None) -> LatticeState:
+    """The stable square-lattice (rhombus) state of least energy over R at fixed v."""
+    problem = PeriodicProblem("square", 1, order=order)
+    d4 = d4_state(problem, volume, adhesion)  # also fixes windings and gauge
+    if start is not None:
+        point = descend(problem, Point(start.z, start.spacing, volume, adhesion), free_spacing=True)
+    else:
+        spec = spectrum_at(problem, d4, 4)
+        point = descend(problem, d4, spec.directions[:, 0], 0.05, free_spacing=True) if spec.index else descend(problem, d4, free_spacing=True)
+    return describe(problem, _stabilise(problem, point))
+
+
+@one_thread
+def hexagonal_optima(volumes, adhesion: float = 4.0, *, order: int = 16, explore: bool = True, step: float = 0.01) -> tuple[dict[float, LatticeState], dict[float, str]]:
+    """The stable hexagonal-lattice state of least energy over R at each v, walked in v from the dp = 0 cell."""
+    problem = PeriodicProblem("hexagonal", 1, order=order)
+    start = problem.start_from_dp_zero(HEX_START_SPACING, adhesion)
+    point = _stabilise(problem, descend(problem, start, free_spacing=True))
+    out: dict[float, LatticeState] = {}
+    failures: dict[float, str] = {}
+    targets = sorted(volumes, key=lambda v: abs(v - start.volume))
+    above = sorted(v for v in targets if v >= start.volume)
+    below = sorted((v for v in targets if v < start.volume), reverse=True)
+    for group in (below, above):
+        current = point
+        for v in group:
+            try:
+                current = walk_in_volume(problem, current, v, step)
+            except SolverError as err:
+                failures[v] = str(err)
+                break
+            best = _explore(problem, current) if explore else current
+            out[v] = describe(problem, best)
+            if VERBOSE:
+                d = out[v]
+                print(f"hex v = {v}: R = {d.spacing:.6f}, E = {d.energy:.6f}, contacts {np.round(d.contact_lengths, 4)}, overlap {d.overlap_depth:.2e}")
+            current = best
+    return out, failures
+
+
+def walk_in_volume(problem: PeriodicProblem, point: Point, volume: float, step: float = 0.01, min_step: float = 1e-4) -> Point:
+    """From ``point`` to ``volume`` by steps in v (halved on failure), each a descent with R free, kept stable."""
+    current, h = point, step
+    while abs(current.volume - volume) > 1e-14:
+        vi = volume if abs(volume - current.volume) <= h else current.volume + math.copysign(h, volume - current.volume)
+        try:
+            current = _stabilise(problem, descend(problem, Point(current.z, current.spacing, float(vi), current.adhesion), free_spacing=True))
+            h = min(step, 1.5 * h)
+        except SolverError as err:
+            h *= 0.5
+            if VERBOSE:
+                print(f"walk: v = {current.volume:.5f} -> {vi:.5f} failed ({err}); step {h:g}")
+            if h < min_step:
+                raise
+    return current
+
+
+def crossing(volumes, de) -> float:
+    """v where ``de(v)`` (hexagonal minus square energy) changes sign, by linear interpolation (nan if none)."""
+    vs, ds = np.asarray(volumes, float), np.asarray(de, float)
+    for i in range(len(vs) - 1):
+        if np.isfinite(ds[i]) and np.isfinite(ds[i + 1]) and ds[i] * ds[i + 1] <= 0 and ds[i] != ds[i + 1]:
+            return float(vs[i] - ds[i] * (vs[i + 1] - vs[i]) / (ds[i + 1] - ds[i]))
+    return float("nan")
+
+
+__all__ = ["LatticeState", "crossing", "describe", "hexagonal_optima", "overlap_depth", "square_optimum"]
