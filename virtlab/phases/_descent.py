@@ -109,6 +109,7 @@ def descend(
     x = project(problem, sys, x, r)
     energy = sys.evaluate(x, zero, r).energy
     last = None
+    stalled = 0
     for _ in range(max_iter):
         ev0 = sys.evaluate(x, zero, r)
         lam = _multipliers(ev0.jacobian, ev0.gradient)
@@ -117,7 +118,8 @@ def descend(
         coef = (u.T @ rg) / np.maximum(np.abs(mu), floor)
         dy = -z @ (u @ coef)
         last = Point(np.concatenate([x, lam]), r, point.volume, point.adhesion)
-        if np.min(mu) > 0 and float(np.max(np.abs(grad))) < polish_at:
+        gnorm = float(np.max(np.abs(grad)))
+        if np.min(mu) > 0 and (gnorm < polish_at or (gnorm < 1e-2 and stalled >= 3)):
             try:
                 return solve_with_spacing(problem, last, tol=tol) if free_spacing else solve_at(problem, last, tol=tol)
             except SolverError:
@@ -136,6 +138,7 @@ def descend(
             alpha *= 0.5
             if alpha < 1e-9:
                 return solve_with_spacing(problem, last, tol=tol) if free_spacing else solve_at(problem, last, tol=tol)
+        stalled = stalled + 1 if energy - e_new < 1e-12 * max(1.0, abs(energy)) else 0
         x, r, energy = x_new, r_new, e_new
     raise SolverError(f"descent did not reach a minimum in {max_iter} steps (E = {energy:.8g})")
 

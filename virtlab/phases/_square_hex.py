@@ -54,6 +54,8 @@ class LatticeState:
     contact_lengths: tuple[float, ...]
     contact_straightness: float  # largest distance of a contact point from its chord
     overlap_depth: float  # largest depth of a neighbour's free-arc point inside the cell (0: none)
+    neighbour_gap: float  # closest approach to the neighbours without a contact (negative: overlap)
+    tilts: tuple[float, ...] = ()
     point: Point | None = None
 
     @property
@@ -67,6 +69,17 @@ class LatticeState:
     @property
     def physical(self) -> bool:
         return self.stable and not self.overlaps
+
+    @property
+    def shape(self) -> str:
+        """square: 'rhombus' (contacts turned) or 'D4' (symmetric); hexagonal: 'D6', 'equal curved contacts' or 'D2'."""
+        b = np.array(self.contact_lengths)
+        if self.lattice == "square":
+            turned = min(abs(self.tilts[0]), abs(abs(self.tilts[0]) - math.pi / 2)) if self.tilts else 0.0
+            return "rhombus" if turned > 1e-5 and self.contact_straightness < 1e-3 or turned > 1e-5 else "D4"
+        if np.ptp(b) < 1e-6 * np.max(b):
+            return "D6" if self.contact_straightness < 1e-8 else "equal curved contacts"
+        return "D2 (one contact pair shorter)"
 
     @property
     def neighbours_touching(self) -> int:
@@ -134,6 +147,34 @@ def overlap_depth(problem: PeriodicProblem, point: Point, samples: int = 60, ima
     return depth
 
 
+def neighbour_gap(problem: PeriodicProblem, point: Point, samples: int = 80, images: int = 2) -> float:
+    """Signed closest approach of the cell to the neighbours it has no contact with (negative: they overlap).
+
+    Square lattice: the diagonal neighbours (the paper's 'two untouched neighbours' of Fig. 15a).  The distance
+    is from the images' free-arc points to the cell's outline, negative where a point lies inside it.
+    """
+    sys = problem.system(point.volume, point.adhesion)
+    outline = problem.outlines(point, 96)[0]
+    u = np.linspace(0.0, 1.0, samples)
+    free = [p for p, piece in enumerate(problem.cluster.pieces) if piece.kind == "free"]
+    arc = np.vstack([sys.positions(point.z[: problem.size], p, (0.0, 0.0), point.spacing, u) for p in free])
+    vecs = lattice_vectors(problem, point.spacing)
+    touching = [point.spacing * np.array(e) * (problem.aspect if k == 1 and problem.lattice.name == "square" else 1.0)
+                for k, e in enumerate(unit_vectors(problem.lattice))]
+    rng = range(-images, images + 1)
+    gap = np.inf
+    for i in rng:
+        for j in rng:
+            s = i * vecs[0] + j * vecs[1]
+            if (i, j) == (0, 0) or any(np.allclose(s, t) or np.allclose(s, -t) for t in touching):
+                continue
+            pts = arc + s
+            d = _distance_to_polyline(outline, pts)
+            inside = np.abs(_winding(outline, pts)) > 0.5
+            gap = min(gap, float(np.min(np.where(inside, -d, d))))
+    return gap
+
+
 def contact_straightness(problem: PeriodicProblem, point: Point) -> float:
     """Largest distance of a contact's points from its chord (0 for straight contacts)."""
     sys = problem.system(point.volume, point.adhesion)
@@ -174,6 +215,8 @@ def describe(problem: PeriodicProblem, point: Point, keep_point: bool = True) ->
         contact_lengths=tuple(float(b) for b in problem.contact_lengths(point)),
         contact_straightness=contact_straightness(problem, point),
         overlap_depth=overlap_depth(problem, point),
+        neighbour_gap=neighbour_gap(problem, point),
+        tilts=tuple(float(t) for t in problem.contact_tilts(point)),
         point=point if keep_point else None,
     )
 
@@ -225,7 +268,10 @@ def square_optimum(volume: float, adhesion: float = 4.0, *, order: int = 16, sta
         point = descend(problem, Point(start.z, start.spacing, volume, adhesion), free_spacing=True)
     else:
         spec = spectrum_at(problem, d4, 4)
-        point = descend(problem, d4, spec.directions[:, 0], 0.05, free_spacing=True) if spec.index else descend(problem, d4, free_spacing=True)
+        try:
+            point = descend(problem, d4, spec.directions[:, 0], 0.05, free_spacing=True) if spec.index else descend(problem, d4, free_spacing=True)
+        except SolverError:
+            point = descend(problem, d4, spec.directions[:, 0], 0.02, free_spacing=True, max_iter=1500)
     return describe(problem, _stabilise(problem, point))
 
 
