@@ -292,7 +292,9 @@ def hexagonal_optima(volumes, adhesion: float = 4.0, *, order: int = 16, explore
             try:
                 current = walk_in_volume(problem, current, v, step)
             except SolverError as err:
-                failures[v] = str(err)
+                failures[v] = f"walk in v stopped near v = {current.volume:.4f}: {err}"
+                for rest in group[group.index(v) + 1 :]:
+                    failures[rest] = f"not reached (the walk in v stopped near v = {current.volume:.4f})"
                 break
             best = _explore(problem, current) if explore else current
             out[v] = describe(problem, best)
@@ -329,4 +331,113 @@ def crossing(volumes, de) -> float:
     return float("nan")
 
 
-__all__ = ["LatticeState", "crossing", "describe", "hexagonal_optima", "overlap_depth", "square_optimum"]
+def hexagonal_optimum(volume: float, adhesion: float = 4.0, *, order: int = 16, explore: bool = True) -> LatticeState:
+    states, failures = hexagonal_optima([volume], adhesion, order=order, explore=explore)
+    if volume not in states:
+        raise SolverError(f"no stable hexagonal state at v = {volume}: {failures.get(volume, '')}")
+    return states[volume]
+
+
+def regula_falsi(f, lo: float, hi: float, f_lo: float, f_hi: float, tol: float = 1e-7, max_iter: int = 30) -> float:
+    """Root of ``f`` in [lo, hi] with ``f_lo f_hi < 0`` (Illinois variant of the false position)."""
+    side = 0
+    x = lo
+    for _ in range(max_iter):
+        x = hi - f_hi * (hi - lo) / (f_hi - f_lo)
+        fx = f(x)
+        if fx * f_hi > 0:
+            hi, f_hi = x, fx
+            if side == 1:
+                f_lo *= 0.5
+            side = 1
+        else:
+            lo, f_lo = x, fx
+            if side == -1:
+                f_hi *= 0.5
+            side = -1
+        if abs(hi - lo) < tol or fx == 0:
+            break
+    return float(x)
+
+
+@dataclass
+class SquareHexComparison:
+    adhesion: float
+    order: int
+    square: dict  # v -> LatticeState (or None)
+    hexagonal: dict
+    failures: dict  # (lattice, v) -> message
+    crossing: float  # v where E_hex = E_square (nan if none)
+    crossing_states: tuple | None  # (square, hexagonal) at the crossing
+    touching: float  # v where the square state's diagonal neighbours touch (gap = 0; nan if not bracketed)
+    touching_state: LatticeState | None
+
+
+def _square_or_none(v, adhesion, order, failures):
+    try:
+        return square_optimum(v, adhesion, order=order)
+    except SolverError as err:
+        failures[("square", v)] = str(err)
+        return None
+
+
+@one_thread
+def compare_square_hexagonal(volumes, adhesion: float = 4.0, *, order: int = 16, refine: bool = True) -> SquareHexComparison:
+    """Both lattices' least-energy stable states over R at each v, the energy crossing and the touching volume."""
+    failures: dict = {}
+    square = {v: _square_or_none(v, adhesion, order, failures) for v in volumes}
+    hexagonal, hex_fail = hexagonal_optima(volumes, adhesion, order=order)
+    failures.update({("hexagonal", v): m for v, m in hex_fail.items()})
+    vs = sorted(volumes)
+    de = [hexagonal[v].energy - square[v].energy if square.get(v) and v in hexagonal else np.nan for v in vs]
+    v_cross, cross_states = crossing(vs, de), None
+    if refine and np.isfinite(v_cross):
+        i = max(k for k in range(len(vs) - 1) if vs[k] <= v_cross)
+        cache = {}
+
+        def diff(v):
+            cache[v] = (square_optimum(v, adhesion, order=order), hexagonal_optimum(v, adhesion, order=order))
+            return cache[v][1].energy - cache[v][0].energy
+
+        v_cross = regula_falsi(diff, vs[i], vs[i + 1], de[i], de[i + 1], tol=1e-6)
+        cross_states = cache.get(v_cross) or (square_optimum(v_cross, adhesion, order=order), hexagonal_optimum(v_cross, adhesion, order=order))
+    gaps = [square[v].neighbour_gap if square.get(v) else np.nan for v in vs]
+    v_touch, touch_state = crossing(vs, gaps), None
+    if refine and np.isfinite(v_touch):
+        i = max(k for k in range(len(vs) - 1) if vs[k] <= v_touch)
+        cache = {}
+
+        def gap(v):
+            cache[v] = square_optimum(v, adhesion, order=order)
+            return cache[v].neighbour_gap
+
+        v_touch = regula_falsi(gap, vs[i], vs[i + 1], gaps[i], gaps[i + 1], tol=1e-6)
+        touch_state = cache.get(v_touch) or square_optimum(v_touch, adhesion, order=order)
+    return SquareHexComparison(adhesion, order, square, hexagonal, failures, v_cross, cross_states, v_touch, touch_state)
+
+
+def lowest_physical(square: LatticeState | None, hexagonal: LatticeState | None) -> str:
+    """Label of the stable, non-overlapping state of least energy: 'square: rhombus', 'hexagonal: D6', ... or 'none'."""
+    cands = [s for s in (square, hexagonal) if s is not None and s.physical]
+    if not cands:
+        return "none"
+    best = min(cands, key=lambda s: s.energy)
+    return f"{best.lattice}: {best.shape}"
+
+
+@one_thread
+def square_phase_map(volumes=(0.86, 0.9, 0.94, 0.98), adhesions=(3.0, 4.0, 6.0, 8.0), *, order: int = 12) -> list[dict]:
+    """At each (v, omega): the square lattice's stable optimum (rhombus or D4), the hexagonal one, and the lowest physical."""
+    rows = []
+    for omega in adhesions:
+        failures: dict = {}
+        hexagonal, hex_fail = hexagonal_optima(volumes, omega, order=order)
+        for v in volumes:
+            sq = _square_or_none(v, omega, order, failures)
+            hx = hexagonal.get(v)
+            rows.append({"omega": omega, "v": v, "square": sq, "hexagonal": hx, "lowest": lowest_physical(sq, hx),
+                         "square_failure": failures.get(("square", v), ""), "hexagonal_failure": hex_fail.get(v, "")})
+    return rows
+
+
+__all__ = ["LatticeState", "SquareHexComparison", "compare_square_hexagonal", "hexagonal_optimum", "lowest_physical", "square_phase_map", "crossing", "describe", "hexagonal_optima", "overlap_depth", "square_optimum"]
