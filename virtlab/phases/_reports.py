@@ -458,14 +458,35 @@ def _figure_phase_map(path, rows) -> None:
     plt.close(fig)
 
 
+NEW_PARTS = ("square_hex", "square_map")
+
+
 @one_thread
-def write_phase_reports(out_root: pathlib.Path, *, phase_map: bool = True) -> dict:
-    """Write ``reports/phases_chain/``, ``phases_chain_volumes/``, ``phases_optimum_volume/`` and ``phases_square/``."""
+def write_phase_reports(out_root: pathlib.Path, *, phase_map: bool = True, only: tuple[str, ...] | None = None) -> dict:
+    """Write ``reports/phases_chain/``, ``phases_chain_volumes/``, ``phases_optimum_volume/``, ``phases_square/``,
+    ``phases_chain_map/`` (if ``phase_map``), ``phases_square_hex/`` and ``phases_square_map/``.
+
+    ``only``: names of the parts to run, from ``chain, square, volumes, optimum_volume, phase_map, square_hex, square_map``
+    (e.g. ``only=NEW_PARTS`` for the two square/hexagonal reports, about 3 min).
+    """
+    from ._reports_square_hex import square_hex_report, square_map_report
+
     reports = pathlib.Path(out_root) / "reports"
-    return {
-        "chain": chain_report(reports / "phases_chain"),
-        "square": square_report(reports / "phases_square"),
-        "volumes": volumes_report(reports / "phases_chain_volumes"),
-        "optimum_volume": optimum_volume_report(reports / "phases_optimum_volume"),
-        "phase_map": phase_map_report(reports / "phases_chain_map") if phase_map else None,
+    parts = {
+        "chain": lambda: chain_report(reports / "phases_chain"),
+        "square": lambda: square_report(reports / "phases_square"),
+        "volumes": lambda: volumes_report(reports / "phases_chain_volumes"),
+        "optimum_volume": lambda: optimum_volume_report(reports / "phases_optimum_volume"),
+        "phase_map": lambda: phase_map_report(reports / "phases_chain_map"),
+        "square_hex": lambda: square_hex_report(reports / "phases_square_hex"),
+        "square_map": lambda: square_map_report(reports / "phases_square_map"),
     }
+    if only is not None:
+        unknown = set(only) - set(parts)
+        if unknown:
+            raise ValueError(f"unknown report parts {sorted(unknown)}; choose from {sorted(parts)}")
+    selected = list(only) if only is not None else [k for k in parts if phase_map or k != "phase_map"]
+    out = {k: None for k in parts}
+    for k in selected:
+        out[k] = parts[k]()
+    return out

@@ -26,7 +26,7 @@ from ..discrete._graph import unit_vectors
 from ..discrete._threads import one_thread
 from ..errors import SolverError
 from ._descent import descend, spacing_free_eigenvalues
-from ._problem import PeriodicProblem, Point
+from ._problem import PeriodicProblem, Point  # noqa: F401 (Point re-exported for tests)
 from ._square import d4_state
 from ._stationary import spectrum_at
 
@@ -114,6 +114,10 @@ def _distance_to_polyline(polygon: np.ndarray, pts: np.ndarray) -> np.ndarray:
 
 
 def overlap_depth(problem: PeriodicProblem, point: Point, samples: int = 60, images: int = 2) -> float:
+    return overlap_depth_at(problem, point, point.spacing, samples, images)
+
+
+def overlap_depth_at(problem: PeriodicProblem, point: Point, image_spacing: float, samples: int = 60, images: int = 2) -> float:
     """Largest depth by which a periodic neighbour's free-arc point lies inside the cell (0 if none).
 
     Polygon test on the finely sampled outline: the free arcs of every image ``i a1 + j a2``
@@ -127,7 +131,7 @@ def overlap_depth(problem: PeriodicProblem, point: Point, samples: int = 60, ima
     u = np.linspace(0.02, 0.98, samples)
     free = [p for p, piece in enumerate(problem.cluster.pieces) if piece.kind == "free"]
     arc = np.vstack([sys.positions(point.z[: problem.size], p, (0.0, 0.0), point.spacing, u) for p in free])
-    vecs = lattice_vectors(problem, point.spacing)
+    vecs = lattice_vectors(problem, image_spacing)
     shifts = []
     rng = range(-images, images + 1)
     if len(vecs) == 2:
@@ -260,7 +264,7 @@ def _explore(problem: PeriodicProblem, point: Point, modes: int = 3, eps: float 
 
 
 @one_thread
-def square_optimum(volume: float, adhesion: float = 4.0, *, order: int = 16, start: Point | None = None) -> LatticeState:
+def square_optimum(volume: float, adhesion: float = 4.0, *, order: int = 16, start: Point | None = None, explore: bool = True) -> LatticeState:
     """The stable square-lattice (rhombus) state of least energy over R at fixed v."""
     problem = PeriodicProblem("square", 1, order=order)
     d4 = d4_state(problem, volume, adhesion)  # also fixes windings and gauge
@@ -272,7 +276,8 @@ def square_optimum(volume: float, adhesion: float = 4.0, *, order: int = 16, sta
             point = descend(problem, d4, spec.directions[:, 0], 0.05, free_spacing=True) if spec.index else descend(problem, d4, free_spacing=True)
         except SolverError:
             point = descend(problem, d4, spec.directions[:, 0], 0.02, free_spacing=True, max_iter=1500)
-    return describe(problem, _stabilise(problem, point))
+    point = _stabilise(problem, point)
+    return describe(problem, _explore(problem, point) if explore else point)
 
 
 @one_thread
