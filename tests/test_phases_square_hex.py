@@ -84,3 +84,13 @@ def test_overlap_test_sees_a_neighbour_pushed_into_the_cell(hexagonal_states):
     vecs = sh.lattice_vectors(pr, pt.spacing)
     assert np.linalg.norm(vecs[0]) == pytest.approx(pt.spacing)
     assert sh.overlap_depth_at(pr, squeezed, 0.95 * pt.spacing) > 0.0
+
+
+def test_identity_shift_map_reproduces_the_hexagonal_state(hexagonal_states):
+    s = hexagonal_states[0.97]
+    pr = sh.PeriodicProblem("hexagonal", 1, order=ORDER)
+    pr.start_from_dp_zero(1.9, 4.0)
+    same = pr.with_shift_map(np.eye(2))
+    assert same.energy_per_cell(s.point) == pytest.approx(s.energy, abs=1e-13)
+    assert np.max(np.abs(same.residual(s.point))) < 1e-9
+    assert np.allclose(sh.lattice_vectors(same, 1.0)[1], [0.5, math.sqrt(3) / 2])

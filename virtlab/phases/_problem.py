@@ -71,10 +71,25 @@ class PeriodicProblem:
         self.layout = Layout(self.cluster, self.order, True)
         self._offsets: np.ndarray | None = None
         self._pinned: np.ndarray | None = None
+        self.shift_map: np.ndarray | None = None  # set by with_shift_map
 
     def with_aspect(self, aspect: float) -> "PeriodicProblem":
         """The same problem with the periods ``R`` along x and ``aspect * R`` along y (same unknowns' layout)."""
         other = PeriodicProblem(self.lattice, self.cells_per_period, self.order, aspect)
+        other._offsets, other._pinned = self._offsets, self._pinned
+        return other
+
+    def with_shift_map(self, matrix) -> "PeriodicProblem":
+        """The same graph with every periodic shift ``s`` replaced by ``matrix @ s`` (another lattice, same unknowns).
+
+        E.g. the hexagonal graph with ``a2 -> (1, 0)``, ``a3 -> (0, 1)``: a square lattice whose cells also touch one
+        pair of diagonal neighbours.  Windings and gauge are taken over from this problem.
+        """
+        m = np.asarray(matrix, dtype=float)
+        other = PeriodicProblem(self.lattice, self.cells_per_period, self.order, 1.0)
+        other.cluster = linear_shifts(periodic_lattice(self.lattice, self.cells_per_period), m)
+        other.layout = Layout(other.cluster, other.order, True)
+        other.shift_map = m
         other._offsets, other._pinned = self._offsets, self._pinned
         return other
 
@@ -216,6 +231,18 @@ def scaled_shifts(cluster: Cluster, fx: float, fy: float) -> Cluster:
     """A copy of the graph with every periodic shift ``(sx, sy)`` replaced by ``(fx sx, fy sy)``."""
     pieces = tuple(replace(p, start_shift=(fx * p.start_shift[0], fy * p.start_shift[1]), end_shift=(fx * p.end_shift[0], fy * p.end_shift[1])) for p in cluster.pieces)
     cells = tuple(tuple(replace(t, shift=(fx * t.shift[0], fy * t.shift[1])) for t in cell) for cell in cluster.cells)
+    return replace(cluster, pieces=pieces, cells=cells)
+
+
+def linear_shifts(cluster: Cluster, m: np.ndarray) -> Cluster:
+    """A copy of the graph with every periodic shift ``s`` replaced by ``m @ s``."""
+
+    def f(v):
+        w = m @ np.asarray(v, dtype=float)
+        return (float(w[0]), float(w[1]))
+
+    pieces = tuple(replace(p, start_shift=f(p.start_shift), end_shift=f(p.end_shift)) for p in cluster.pieces)
+    cells = tuple(tuple(replace(t, shift=f(t.shift)) for t in cell) for cell in cluster.cells)
     return replace(cluster, pieces=pieces, cells=cells)
 
 

@@ -89,6 +89,8 @@ class LatticeState:
 def lattice_vectors(problem: PeriodicProblem, spacing: float) -> list[np.ndarray]:
     """The two lattice vectors of the period (square: R e_x, aspect R e_y; hexagonal: R (1, 0), R (1/2, sqrt3/2))."""
     units = unit_vectors(problem.lattice)
+    if problem.shift_map is not None:
+        return [spacing * (problem.shift_map @ np.array(units[0])), spacing * (problem.shift_map @ np.array(units[1]))]
     if problem.lattice.name == "square":
         return [spacing * np.array(units[0]), spacing * problem.aspect * np.array(units[1])]
     if problem.lattice.name == "hexagonal":
@@ -163,8 +165,11 @@ def neighbour_gap(problem: PeriodicProblem, point: Point, samples: int = 80, ima
     free = [p for p, piece in enumerate(problem.cluster.pieces) if piece.kind == "free"]
     arc = np.vstack([sys.positions(point.z[: problem.size], p, (0.0, 0.0), point.spacing, u) for p in free])
     vecs = lattice_vectors(problem, point.spacing)
-    touching = [point.spacing * np.array(e) * (problem.aspect if k == 1 and problem.lattice.name == "square" else 1.0)
-                for k, e in enumerate(unit_vectors(problem.lattice))]
+    if problem.shift_map is not None:
+        touching = [point.spacing * (problem.shift_map @ np.array(e)) for e in unit_vectors(problem.lattice)]
+    else:
+        touching = [point.spacing * np.array(e) * (problem.aspect if k == 1 and problem.lattice.name == "square" else 1.0)
+                    for k, e in enumerate(unit_vectors(problem.lattice))]
     rng = range(-images, images + 1)
     gap = np.inf
     for i in rng:
