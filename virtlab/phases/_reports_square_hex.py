@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from ._square_hex import LatticeState, compare_square_hexagonal, hexagonal_optimum, square_optimum, square_phase_map
+from ._square_hex import LatticeState, compare_square_hexagonal, hexagonal_optimum, lowest_physical, square_optimum, square_phase_map
 
 OMEGA = 4.0
 VOLUMES = (0.86, 0.88, 0.9, 0.91, 0.92, 0.93, 0.94, 0.95, 0.96, 0.97, 0.98)
@@ -62,8 +62,6 @@ def square_hex_report(out: pathlib.Path, volumes=VOLUMES, adhesion: float = OMEG
         row["hex contacts"] = " ".join(f"{b:.4f}" for b in hx.contact_lengths) if hx else ""
         row["hex contact curvature (max dev. from chord)"] = f"{hx.contact_straightness:.2e}" if hx else ""
         row["E_hex - E_square"] = f"{hx.energy - sq.energy:+.6f}" if sq and hx else ""
-        from ._square_hex import lowest_physical
-
         row["lowest physical state"] = lowest_physical(sq, hx)
         rows.append(row)
     _write_csv(out / "states_vs_volume.csv", rows)
@@ -253,12 +251,13 @@ def _figure_map(path, raw) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    styles = {"square: rhombus": ("s", "C0"), "square: D4": ("s", "C2"), "none": ("x", "r")}
+    styles = {"square: rhombus": ("s", "C0"), "square: D4": ("s", "C2"), "none": ("x", "r"), "hexagonal: D6": ("h", "C1"),
+              "hexagonal: D2 (one contact pair shorter)": ("h", "C4"), "hexagonal: equal curved contacts": ("h", "C5")}
     fig, ax = plt.subplots(figsize=(5.5, 4))
     seen = set()
     for r in raw:
         label = r["lowest"]
-        marker, colour = styles.get(label, ("h", "C1"))
+        marker, colour = styles.get(label, ("h", "C7"))
         ax.plot(r["v"], r["omega"], marker, color=colour, ms=11, label=label if label not in seen else None)
         seen.add(label)
         sq = r["square"]
@@ -267,7 +266,9 @@ def _figure_map(path, raw) -> None:
     ax.set_xlabel("v")
     ax.set_ylabel("omega")
     ax.set_title("lowest stable, non-overlapping state (square lattice vs hexagonal)", fontsize=7)
-    ax.legend(fontsize=6, loc="best")
-    fig.tight_layout()
+    ax.set_xlim(0.84, 1.0)
+    ax.set_ylim(2.5, 9.5)
+    fig.legend(fontsize=6, loc="upper center", ncol=3)
+    fig.tight_layout(rect=(0, 0, 1, 0.9))
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -76,7 +76,7 @@ class LatticeState:
         b = np.array(self.contact_lengths)
         if self.lattice == "square":
             turned = min(abs(self.tilts[0]), abs(abs(self.tilts[0]) - math.pi / 2)) if self.tilts else 0.0
-            return "rhombus" if turned > 1e-5 and self.contact_straightness < 1e-3 or turned > 1e-5 else "D4"
+            return "rhombus" if turned > 1e-5 else "D4"
         if np.ptp(b) < 1e-6 * np.max(b):
             return "D6" if self.contact_straightness < 1e-8 else "equal curved contacts"
         return "D2 (one contact pair shorter)"
