@@ -132,13 +132,7 @@ def constrained_min_eigenvalue(ev: Evaluation, metric: np.ndarray) -> float:
     gauge rows remove translations (and rotation), and the tangent-angle form has no tangential
     node motion (docs/discrete_solver.md).
     """
-    jac = ev.jacobian
-    m = jac.shape[0]
-    q, _ = np.linalg.qr(jac.T, mode="complete")
-    z = q[:, m:]
-    reduced = z.T @ ev.hessian @ z
-    gram = z.T @ (metric[:, None] * z)
-    return float(sla.eigh(0.5 * (reduced + reduced.T), 0.5 * (gram + gram.T), subset_by_index=[0, 0], eigvals_only=True)[0])
+    return constrained_min_eigenpair(ev, metric)[0]
 
 
 def constraint_rank_margin(ev: Evaluation) -> float:

@@ -22,6 +22,12 @@ VOLUME = 0.8
 PAPER = {"staircase_R": 1.11, "staircase_dp": 2.48, "zigzag_R": 1.10, "zigzag_dp": -2.65, "R_s": 1.1056, "E_t": 0.06}
 
 
+def _md_table(rows: list[dict]) -> list[str]:
+    """A markdown table of dict rows, columns in the first row's order."""
+    head = list(rows[0])
+    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] + ["| " + " | ".join(str(r[k]) for k in head) + " |" for r in rows]
+
+
 def _write_csv(path: pathlib.Path, rows: list[dict]) -> None:
     with path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
@@ -239,13 +245,11 @@ def volumes_report(out: pathlib.Path, volumes=(0.6, 0.7, 0.75, 0.8, 0.85, 0.9), 
                          "E_t (Eq. 45)": f"{estimates.chain_stadium(v, OMEGA).energy:.6f}", "dp staircase": "", "dp D2 at R*": "", "dp zig-zag": "",
                          "barrier": "", "note": f"not found: {err}"})
     _write_csv(out / "phases_vs_volume.csv", rows)
-    head = list(rows[0])
     md = [f"# Staircase / D2 / zig-zag over v at omega = {OMEGA:g} (N+1 = {order + 1} nodes per piece, two cells per period)", "",
           "R_p: the staircase's pitchfork with the D2 branch. R_z: the zig-zag's. R*: the D2 optimum, F = 0. The barrier is",
           "the maximum of E along the least-energy path between the staircase's and the zig-zag's lowest states, minus",
           "the higher of the two.", "",
-          "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    md += ["| " + " | ".join(str(r[k]) for k in head) + " |" for r in rows]
+          *_md_table(rows)]
     (out / "README.md").write_text("\n".join(md) + "\n")
     return rows
 
@@ -278,14 +282,11 @@ def optimum_volume_report(out: pathlib.Path, adhesions=(3.0, 4.0, 6.0, 8.0), off
     _write_csv(out / "least_energy_vs_volume.csv", rows)
     _write_csv(out / "optimum_volume_fit.csv", fits)
     _figure_fig14(out / "fig14_omega_vs_v.png", fits)
-    head, fhead = list(rows[0]), list(fits[0])
     md = ["# Optimum volume (Eq. 46, Fig. 14)", "",
           f"For each omega: the least energy over R, E(R*), at v = v* + {list(offsets)} (one cell per period, N+1 = {order + 1}). ",
           "The simulated optimum volume is the vertex of a parabola fitted to E(R*)(v).", "",
-          "| " + " | ".join(fhead) + " |", "|" + "---|" * len(fhead)]
-    md += ["| " + " | ".join(str(r[k]) for k in fhead) + " |" for r in fits]
-    md += ["", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    md += ["| " + " | ".join(str(r[k]) for k in head) + " |" for r in rows]
+          *_md_table(fits)]
+    md += ["", *_md_table(rows)]
     (out / "README.md").write_text("\n".join(md) + "\n")
     return fits
 
@@ -422,13 +423,11 @@ def phase_map_report(out: pathlib.Path, volumes=(0.6, 0.7, 0.8, 0.85), adhesions
             rows.append(row)
     _write_csv(out / "phase_map.csv", rows)
     _figure_phase_map(out / "phase_map.png", rows)
-    head = list(rows[0])
     md = [f"# Chain phase map over (v, omega) (N+1 = {order + 1}, two cells per period)", "",
           "At each (v, omega): the staircase exists for R > R_p, the D2 state for R_z < R < R_p, and the zig-zag for",
           "R < R_z. All three spacings are given relative to R_s = 2 - 2 sqrt(1 - v) (Eq. 44). R* is the spacing of least",
           "energy (F = 0, on D2).", "",
-          "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    md += ["| " + " | ".join(str(r[k]) for k in head) + " |" for r in rows]
+          *_md_table(rows)]
     (out / "README.md").write_text("\n".join(md) + "\n")
     return rows
 

@@ -5,30 +5,18 @@ No physics here: every number comes from :mod:`._square_hex`.
 
 from __future__ import annotations
 
-import csv
 import math
 import pathlib
 import time
 
 import numpy as np
 
+from ._reports import _md_table, _write_csv
 from ._square_hex import LatticeState, compare_square_hexagonal, hexagonal_optimum, lowest_physical, square_optimum, square_phase_map
 
 OMEGA = 4.0
 VOLUMES = (0.86, 0.88, 0.9, 0.91, 0.92, 0.93, 0.94, 0.95, 0.96, 0.97, 0.98)
 PAPER = {"v_transition": 0.92, "hex_R": 1.77, "hex_v": 0.90, "rhombus_R": 1.774}
-
-
-def _write_csv(path: pathlib.Path, rows: list[dict]) -> None:
-    with path.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-
-
-def _md_table(rows: list[dict]) -> list[str]:
-    head = list(rows[0])
-    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] + ["| " + " | ".join(str(r[k]) for k in head) + " |" for r in rows]
 
 
 def _state_cells(prefix: str, s: LatticeState | None, failure: str = "") -> dict:
