@@ -207,6 +207,10 @@ def _curve_frame(protocol: Protocol, scene_run: SceneRun) -> pd.DataFrame:
     st, s = scene_run.states, scene_run.summary
     p = measure.pressure(protocol.lattice, st.force, s.R0)
     n = len(st)
+    at_failure = np.arange(n) == (n - 1) if scene_run.reaches_failure else np.zeros(n, bool)
+    eigen = _optional(st.min_eigenvalue, n)
+    # at B = 0 the contact piece has zero length and the constrained Hessian is degenerate: no stability verdict
+    eigen[at_failure] = pd.NA
     frame = pd.DataFrame(
         {
             "lattice": [protocol.lattice.name] * n,
@@ -223,9 +227,9 @@ def _curve_frame(protocol: Protocol, scene_run: SceneRun) -> pd.DataFrame:
             "H": st.height,
             "line_tension": st.line_tension,
             "pressure_difference": st.pressure_difference,
-            "min_eigenvalue": _optional(st.min_eigenvalue, n),
-            "stable": pd.array([None] * n if st.min_eigenvalue is None else list(st.min_eigenvalue > 0), dtype="boolean"),
-            "failure_point": np.arange(n) == (n - 1) if scene_run.reaches_failure else np.zeros(n, bool),
+            "min_eigenvalue": eigen,
+            "stable": pd.array([None if pd.isna(e) else bool(e > 0) for e in eigen], dtype="boolean"),
+            "failure_point": at_failure,
         },
         columns=list(CURVE_COLUMNS),
     )
