@@ -140,3 +140,16 @@ def test_bulk_modulus_is_the_slope_of_pressure_against_area_strain(lattice, kind
     # fourth-order centred difference on the evenly spaced spacings -> slope at sigma = 0
     slope = np.polyfit(s, p, 4)[-2]
     assert result.summary["bulk_modulus"].iloc[0] == pytest.approx(slope, rel=1e-6)
+
+
+def test_out_never_deletes_a_folder_that_is_not_a_report(tmp_path, capsys):
+    precious = tmp_path / "precious"
+    precious.mkdir()
+    (precious / "mydata.txt").write_text("keep me")
+    assert main(["run", str(BEAD), "--out", str(precious), "--quiet", *small()]) == 2
+    assert (precious / "mydata.txt").read_text() == "keep me"
+    assert "not a virtlab report folder" in capsys.readouterr().err
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("x")
+    assert main(["run", str(BEAD), "--out", str(a_file), "--quiet", *small()]) == 2
+    assert a_file.read_text() == "x" and not list(tmp_path.glob(".old-*"))

@@ -46,10 +46,12 @@ def _extensions():
 def _run(args) -> int:
     from . import load_protocol, run, write_report
 
+    from .report._write import check_output_folder
+
     started = time.perf_counter()
     protocol = load_protocol(args.protocol, args.overrides)
+    out = check_output_folder(args.out or Path("reports") / protocol.name)  # before any work
     result = run(protocol)
-    out = args.out or Path("reports") / protocol.name
     write_report(result, out)
     if not args.quiet:
         print(result.summary.to_string(index=False, float_format=lambda v: f"{v:.8g}"))
