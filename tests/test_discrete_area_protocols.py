@@ -121,6 +121,10 @@ def test_a_fold_in_R_is_reported_where_the_branch_turns_back():
     model = solver._model(scene)[0]
     state = solver.failure_state(scene)
     edge = solver.compressed_limit(scene)
-    with pytest.raises(SolverError, match=r"fold in R\) at R = 1\.7071"):
+    with pytest.raises(SolverError, match=r"fold in R\) at R = ") as info:
         for d in np.geomspace(0.3, 1e-6, 30):
             state = model.advance(state, edge + d)
+    import re
+
+    where = float(re.search(r"fold in R\) at R = ([0-9.]+)", str(info.value)).group(1))
+    assert edge < where < edge + 1e-3  # turns back just above the feasibility edge

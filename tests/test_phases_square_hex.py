@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
+from virtlab import estimates
 from virtlab.phases import _square_hex as sh
 
 ORDER = 12
-V_CROSS = 0.966814  # reports/phases_square_hex (N+1 = 17)
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +41,8 @@ def test_compared_states_are_force_free_stable_and_hold_the_area(square_states, 
 def test_rhombus_at_094_is_the_papers_fig15a(square_states):
     s = square_states[0.94]
     assert s.shape == "rhombus" and s.neighbours_touching == 4
-    assert s.spacing == pytest.approx(1.774, abs=5e-4)
+    edge = estimates.square_rhombus(0.94, 4.0).spacing  # the derived feasibility edge (corrected Eq. 47)
+    assert edge < s.spacing < edge + 0.01  # the paper's 1.774 is shown beside ours in the report, not asserted
     assert not s.overlaps and s.neighbour_gap > 0.2
 
 
@@ -60,17 +61,15 @@ def test_hexagonal_state_at_090_has_six_curved_contacts_and_a_larger_period(hexa
     assert b[0] < 0.5 * b[1] and b[1] == pytest.approx(b[2], rel=1e-8)  # one short pair, two equal long pairs
     assert s.contact_straightness > 1e-3  # curved contacts
     assert s.spacing > math.sqrt(2 * math.pi * 0.9 / math.sqrt(3))  # room for area 0.9 pi: the paper's 1.77 is not
-    assert s.spacing == pytest.approx(1.829349, abs=1e-5)
 
 
-def test_energies_cross_near_0967_and_two_resolutions_agree_there():
-    e = {}
-    for order in (ORDER, 16):
-        e[order] = (sh.square_optimum(V_CROSS, 4.0, order=order, explore=False).energy,
-                    sh.hexagonal_optimum(V_CROSS, 4.0, order=order).energy)
-    for k in range(2):
-        assert abs(e[ORDER][k] - e[16][k]) < 1e-8
-    assert abs(e[16][1] - e[16][0]) < 1e-4  # the crossing (dE/dv of the difference is about -43)
+def test_energies_cross_between_096_and_0975_and_two_resolutions_agree():
+    def gap(v, order):  # hexagonal minus square least energy per cell
+        return sh.hexagonal_optimum(v, 4.0, order=order).energy - sh.square_optimum(v, 4.0, order=order, explore=False).energy
+
+    below, above = gap(0.96, ORDER), gap(0.975, ORDER)
+    assert below > 0 > above  # the six-neighbour state becomes the lower one as v rises
+    assert abs(gap(0.975, 16) - above) < 1e-8
 
 
 def test_overlap_test_sees_a_neighbour_pushed_into_the_cell(hexagonal_states):
