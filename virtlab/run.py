@@ -83,7 +83,7 @@ def choose_solver(protocol: Protocol) -> Solver:
         name = "analytic" if protocol.reduced_volume is None else "discrete"
     try:
         return get_solver(name, **protocol.solver_options)
-    except TypeError as exc:
+    except (TypeError, ValueError) as exc:
         raise InputError("solver_options", f"not accepted by the {name} solver: {exc}") from None
 
 

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -61,14 +62,20 @@ _EXAMPLES = {
 }
 
 
+# one number, then a unit expression of letters, powers, products and quotients: "10 um", "2e-19 J", "1e-4 J/m^2"
+_QUANTITY_TEXT = re.compile(r"^\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?\s*[A-Za-zµμ_][A-Za-zµμ_0-9\s*/^().-]*$")
+
+
 def _quantity(field: str, value: Any, dimension: str | tuple[str, ...]) -> pint.Quantity:
     """Parse ``'20 um'`` into a positive finite quantity of the given dimension(s)."""
     example = _EXAMPLES.get(field.split(".")[-1], "")
     if isinstance(value, bool) or not isinstance(value, str):
         raise InputError(field, f"expected a quantity with units as text, e.g. {example}; got {value!r}")
+    if not _QUANTITY_TEXT.match(value) or re.search(r"\s[+-]?\d", value.strip().split(None, 1)[-1]):
+        raise InputError(field, f"cannot read {value!r} as a quantity; write one number and a unit, e.g. {example}")
     try:
         quantity = UNITS.Quantity(value)
-    except (pint.errors.PintError, ValueError, TypeError, AttributeError, SyntaxError):
+    except Exception:  # pint's parser raises many kinds (ZeroDivisionError, TokenError, OverflowError, ...)
         raise InputError(field, f"cannot read {value!r} as a quantity; write a number and a unit, e.g. {example}") from None
     if not isinstance(quantity, pint.Quantity) or quantity.dimensionless:
         raise InputError(field, f"{value!r} has no units; write a number and a unit, e.g. {example}")

@@ -648,8 +648,14 @@ class DiscreteSolver:
     ):
         if options:
             raise TypeError(f"unknown discrete solver options: {', '.join(sorted(options))}")
-        if nodes_per_piece is not None and int(nodes_per_piece) < 3:
-            raise ValueError("nodes_per_piece must be >= 3")
+        if nodes_per_piece is not None and (isinstance(nodes_per_piece, bool) or not isinstance(nodes_per_piece, (int, np.integer)) or nodes_per_piece < 3):
+            raise ValueError(f"nodes_per_piece must be a whole number >= 3 (or omitted), got {nodes_per_piece!r}")
+        if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not (0 < tolerance < 1e-2):
+            raise ValueError(f"tolerance must be a number in (0, 1e-2), got {tolerance!r}")
+        if isinstance(cells_per_period, bool) or not isinstance(cells_per_period, (int, np.integer)) or cells_per_period < 1:
+            raise ValueError(f"cells_per_period must be a whole number >= 1, got {cells_per_period!r}")
+        if not isinstance(stability, bool):
+            raise ValueError(f"stability must be true or false, got {stability!r}")
         if initial_shape not in ("analytic", "rounded"):
             raise ValueError("initial_shape must be 'analytic' or 'rounded'")
         self.nodes_per_piece = None if nodes_per_piece is None else int(nodes_per_piece)

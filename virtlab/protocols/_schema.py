@@ -46,6 +46,7 @@ _TOP_KEYS = {"name", "description", "protocol", "lattice", "omega", "reduced_vol
 _LOAD_KEYS = {"measure", "start", "stop", "points"}
 _OUTPUT_KEYS = {"curve", "summary", "report", "figures", "shapes"}
 _OUTPUT_DEFAULTS = {"curve": True, "summary": True, "report": True, "figures": True, "shapes": 4}
+MAX_ADHESION = 1e4
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
@@ -107,6 +108,11 @@ def set_dotted(data: dict[str, Any], key: str, value: Any, *, field: str) -> Non
 def _number(field: str, value: Any, *, allow_failure: bool = False) -> float | str:
     if allow_failure and value == "failure":
         return "failure"
+    if isinstance(value, str):  # YAML 1.1 reads 1e6 (no dot) as text
+        try:
+            value = float(value)
+        except ValueError:
+            pass
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         allowed = "a number or 'failure'" if allow_failure else "a number"
         raise InputError(field, f"expected {allowed}, got {value!r}")
@@ -169,6 +175,12 @@ def validate(data: dict[str, Any]) -> dict[str, Any]:
                 "omega",
                 f"{value:g} is not > 1: no adhesive equilibrium exists for omega <= 1 "
                 "(free arcs of radius 1/sqrt(omega) would be longer than the cell)",
+            )
+        if value > MAX_ADHESION:
+            raise InputError(
+                "omega",
+                f"{value:g} is above {MAX_ADHESION:g}: the failure point's shape parameter underflows double "
+                "precision there (q ~ exp(-sqrt(omega)))",
             )
         values.append(value)
     if len(set(values)) != len(values):
