@@ -64,7 +64,14 @@ def _run(args) -> int:
 def _validate(args) -> int:
     from . import load_protocol
 
+    from .run import choose_solver
+
     protocol = load_protocol(args.protocol, args.overrides)
+    choose_solver(protocol)  # solver options are checked by the solver itself
+    if protocol.units is not None:
+        from .units import unit_system
+
+        unit_system(protocol.units)
     print(f"{args.protocol}: valid {protocol.kind} protocol on the {protocol.lattice.name} lattice")
     return 0
 
