@@ -121,6 +121,8 @@ def read_measurements(path: str | Path, system: UnitSystem) -> Measurements:
         raw = pd.read_csv(StringIO(text), comment="#", skipinitialspace=True)
     except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise InputError(str(path), f"not a CSV table: {exc}") from None
+    if raw.empty:
+        raise InputError(str(path), "has a header but no data rows")
     columns, units = {}, {}
     for header in raw.columns:
         match = _HEADER.match(str(header))
@@ -143,6 +145,8 @@ def read_measurements(path: str | Path, system: UnitSystem) -> Measurements:
             bad = values[numbers.isna() & values.notna()]
             if len(bad):
                 raise InputError(f"{path.name}: {header}", f"{bad.iloc[0]!r} is not a number")
+        if np.isinf(numbers).any():
+            raise InputError(f"{path.name}: {header}", "contains an infinite value; measured values must be finite")
         target = _si_unit(name, system.form)
         if target is None:
             if unit not in (None, "", "1"):
@@ -372,7 +376,9 @@ def _fit_sample(model: _Model, obs: list[_Observation], omega_guess: float) -> _
         for k in missing:
             mask = np.array([kind(o) == k and o.error is None for o in obs])
             free = max(int(mask.sum()) - 2, 1)
-            estimated[k] = max(float(np.sqrt(np.sum(physical[mask] ** 2) / free)), 1e-300)
+            # floor: an exact fit (e.g. duplicated rows) must not make the weights infinite
+            scale = float(np.max(np.abs([o.value for o, m in zip(obs, mask) if m]), initial=0.0)) or 1.0
+            estimated[k] = max(float(np.sqrt(np.sum(physical[mask] ** 2) / free)), 1e-9 * scale)
         sigma = np.array([o.error if o.error is not None else estimated[kind(o)] for o in obs])
         solution = solve(sigma)
     theta, jac = solution.x, solution.jac

@@ -149,13 +149,22 @@ def run_study(
 def export_tables(store: StudyStore, out_dir: str | Path) -> None:
     """Write ``results.parquet``/``results.csv`` (and ``curves.parquet``) and ``points.csv`` from the store."""
     out_dir = Path(out_dir)
-    results = store.results()
+    results = _uniform_param_columns(store.results())
     results.to_parquet(out_dir / "results.parquet", index=False)
     results.to_csv(out_dir / "results.csv", index=False)
     store.points().to_csv(out_dir / "points.csv", index=False)
     curves = store.curves()
     if len(curves):
         curves.to_parquet(out_dir / "curves.parquet", index=False)
+
+
+def _uniform_param_columns(results):
+    """Parquet needs one type per column: a parameter varied over mixed types is written as text."""
+    for col in [c for c in results.columns if c.startswith("param_")]:
+        kinds = {type(v) for v in results[col] if v is not None}
+        if len(kinds) > 1 and not kinds <= {int, float}:
+            results[col] = results[col].map(lambda v: None if v is None else str(v))
+    return results
 
 
 class _NoBar:
