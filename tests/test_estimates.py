@@ -73,7 +73,8 @@ def test_paper_eq_47_as_printed_gives_a_cell_of_the_wrong_area():
     assert estimates.square_rhombus(v, 4.0).spacing == pytest.approx(2 - math.sqrt((1 - v) * (4 - math.pi)), rel=1e-14)
 
 
-def test_stadium_is_the_largest_area_between_contacts():
+def test_stadium_area_between_contacts_is_v_max():
     for r in (0.6, 1.1056, 1.8):
-        v = estimates.chain_max_reduced_volume(r)
-        assert estimates.chain_stadium(v, 4.0).spacing == pytest.approx(r, rel=1e-12)
+        # the stadium between straight contacts a distance R apart: half circles of radius R/2, perimeter 2 pi
+        _, area = _perimeter_area(_polygon(r / 2, math.pi * (1 - r / 2), 2))
+        assert estimates.chain_max_reduced_volume(r) == pytest.approx(area / math.pi, rel=1e-6)

@@ -10,8 +10,8 @@ A protocol file is YAML with these keys (all errors name the key and what is all
     reduced_volume: null               # optional area constraint pi*v, 0 < v < 1 (discrete solver)
     load:
       measure: strain                  # strain (R-R0)/R0 | area_strain R^2/R0^2-1 | spacing R
-      start: -0.2
-      stop: failure                    # a number or 'failure'; omit with points: 1 for one state
+      start: -0.2                      # a number, or 'failure' (with points: 1, the failure state)
+      stop: failure                    # a number or 'failure'; with points: 1 only start is used
       points: 200
     solver: analytic                   # analytic | discrete | auto
     solver_options: {}                 # passed to the solver (e.g. nodes_per_piece)
