@@ -16,7 +16,7 @@ import pytest
 
 from virtlab.discrete import DiscreteSolver, doublet
 from virtlab.discrete._kkt import KKTSystem, Layout
-from virtlab.discrete._newton import constrained_min_eigenvalue, initial_multipliers, newton
+from virtlab.discrete._old_newton import constrained_min_eigenvalue, initial_multipliers, newton
 from virtlab.discrete._solver import _Model
 from virtlab.discrete._spectral import spectral
 from virtlab.scene import Scene

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from virtlab import analytic
-from virtlab.discrete._newton import constrained_min_eigenpair
+from virtlab.discrete._old_newton import constrained_min_eigenpair
 from virtlab.discrete._solver import _Model
 from virtlab.scene import Scene
 

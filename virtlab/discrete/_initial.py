@@ -15,7 +15,7 @@ from .. import analytic
 from ..analytic import _integrals as ig
 from ..lattice import Lattice
 from ._graph import Cluster, contact_normals
-from ._kkt import Layout
+from ._system import Layout
 from ._spectral import spectral
 
 
@@ -68,7 +68,7 @@ def rounded_polygon_area(lattice: Lattice, spacing: float) -> float:
 
 def start_vector(cluster: Cluster, order: int, lattice: Lattice, adhesion: float, spacing: float, shape: str = "analytic") -> np.ndarray:
     """Unknowns x of the lattice cell at spacing R: ``shape`` is ``"analytic"`` or ``"rounded"``."""
-    lay = Layout(cluster, order, False)
+    lay = Layout(cluster, order, ())
     u = spectral(order).nodes
     n = lattice.neighbours
     phi0 = math.pi / n

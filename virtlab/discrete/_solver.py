@@ -24,7 +24,7 @@ from ._initial import rounded_polygon_area, start_vector
 from ._kkt import KKTSystem, Layout
 from ._symmetric import UNIT_CLUSTER, UnitSystem
 from ._threads import one_thread
-from ._newton import Converged, constrained_min_eigenvalue, constraint_rank_margin, initial_multipliers, newton
+from ._old_newton import Converged, constrained_min_eigenvalue, constraint_rank_margin, initial_multipliers, newton
 
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..discrete._newton import kkt_matrix
+from ..discrete._old_newton import kkt_matrix
 from ..discrete._threads import one_thread
 from ..errors import SolverError
 from ._problem import Parameter, PeriodicProblem, Point, check_regular, solve_at

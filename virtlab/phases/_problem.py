@@ -24,7 +24,7 @@ import numpy as np
 from ..discrete._graph import Cluster, periodic_lattice
 from ..discrete._initial import start_vector
 from ..discrete._kkt import Evaluation, KKTSystem, Layout
-from ..discrete._newton import initial_multipliers, newton
+from ..discrete._old_newton import initial_multipliers, newton
 from ..discrete._threads import one_thread
 from ..errors import SolverError
 from ..lattice import get_lattice

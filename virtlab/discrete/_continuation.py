@@ -1,0 +1,484 @@
+"""One continuation engine: pseudo-arclength in any parameter, through folds, with typed events.
+
+A branch is a curve ``y(s) = (z(s), p(s))`` of solutions of ``F(z; p) = 0`` (the KKT residual of a
+:class:`~._problem.Problem`).  A step predicts ``y + ds t`` along the unit tangent ``t`` (the kernel of
+``[F_z  F_p]``) and corrects by Newton on the bordered system
+
+    F(z; p) = 0,    t . W (y - y_pred) = 0,        Jacobian  [[F_z, F_p], [t^T W]]
+
+(Keller's method; ``W`` is 1 on the shape unknowns and the parameter, small on the multipliers, whose
+size near a feasibility edge would otherwise swallow the arclength).  The bordered Jacobian is regular at
+a fold, so the walk runs through folds.  After each accepted step the **index** of the state (unstable
+directions of the constrained Hessian, counted in full from the inertia of ``F_z``, :mod:`._linalg`) is
+compared with the previous one, as BifurcationKit does:
+
+* ``dp/ds`` changes sign: a **fold** (one eigenvalue crosses zero);
+* the index changes by more than a fold accounts for: a **bifurcation**, with the number of eigenvalues
+  crossing (two for a pair of a two-dimensional representation of D4 or D6, which a determinant's sign
+  would miss);
+* a contact's (or a free arc's) length reaches zero: **contact_vanishes** / **free_arc_vanishes**;
+* the constraints lose their qualification (length and area gradients parallel at the feasibility edge):
+  **feasibility_edge**.
+
+Each event is located (bisection on the index or the sign of ``dp/ds``, extrapolation to zero length) to
+a stated tolerance.  Requested parameter values (``targets``) are landed on exactly.  Stop reasons and
+event kinds are typed values, never strings to parse.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import numpy as np
+
+from ..errors import SolverError
+from ._linalg import lu_solver
+from ._problem import ParameterName, Problem, State
+from ._threads import one_thread
+
+EventKind = Literal["fold", "bifurcation", "contact_vanishes", "free_arc_vanishes", "feasibility_edge"]
+
+
+class StopReason(enum.Enum):
+    """Why a branch ended (``Branch.stop.reason``)."""
+
+    REACHED = "reached the last target"
+    BOUNDS = "left the parameter bounds"
+    MAX_POINTS = "took the largest number of points"
+    STEP_TOO_SMALL = "the step fell below its minimum"
+    EVENT = "stopped at an event"
+    FEASIBILITY_EDGE = "met the feasibility edge"
+
+
+@dataclass(frozen=True)
+class Stop:
+    reason: StopReason
+    message: str
+    parameter: float
+
+    @property
+    def success(self) -> bool:
+        """True when the branch ended where it was asked to (last target or bounds)."""
+        return self.reason in (StopReason.REACHED, StopReason.BOUNDS)
+
+
+@dataclass(frozen=True, eq=False)
+class BranchPoint:
+    """A state on a branch, the unit tangent there (``W`` metric) and its index."""
+
+    state: State
+    tangent: np.ndarray  # (dz/ds, dp/ds)
+    parameter: float
+    index: int
+    target: bool = False  # landed on a requested parameter value
+
+    @property
+    def dp_ds(self) -> float:
+        return float(self.tangent[-1])
+
+
+@dataclass(frozen=True, eq=False)
+class Event:
+    """A special point of a branch, located to ``ContinuationOptions.event_tolerance`` in the parameter."""
+
+    kind: EventKind
+    parameter: float
+    state: State
+    index_before: int
+    index_after: int
+    crossing: int = 0  # eigenvalues crossing zero (bifurcation, fold)
+    piece: int | None = None  # the vanishing piece
+    tangent: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def energy(self) -> float:
+        return self.state.energy
+
+
+@dataclass(frozen=True, eq=False)
+class Branch:
+    parameter: ParameterName
+    points: tuple[BranchPoint, ...]
+    events: tuple[Event, ...]
+    stop: Stop
+
+    def values(self) -> np.ndarray:
+        return np.array([bp.parameter for bp in self.points])
+
+    def of_kind(self, kind: EventKind) -> tuple[Event, ...]:
+        return tuple(e for e in self.events if e.kind == kind)
+
+    @property
+    def last(self) -> BranchPoint:
+        return self.points[-1]
+
+    @property
+    def targets(self) -> tuple[BranchPoint, ...]:
+        return tuple(bp for bp in self.points if bp.target)
+
+
+@dataclass(frozen=True)
+class ContinuationOptions:
+    """Settings of :func:`continuation` (immutable, as BifurcationKit's ``ContinuationPar``)."""
+
+    step: float = 0.01  # first arclength step
+    max_step: float = 0.05
+    min_step: float = 1e-8
+    max_points: int = 400
+    tol: float = 1e-10  # corrector tolerance (max-norm of the KKT residual)
+    max_corrector: int = 12
+    corrector_distance: float = 0.05  # largest max-norm move of the shape unknowns from the predictor
+    multiplier_weight: float = 1e-2
+    detect_bifurcation: bool = True
+    locate: bool = True
+    event_tolerance: float = 1e-9  # events located to this distance in the parameter
+    stop_at: frozenset = frozenset({"contact_vanishes", "free_arc_vanishes", "feasibility_edge"})
+    contact_floor: float = 1e-7  # a piece shorter than this has vanished (the event is extrapolated to 0)
+    max_pressure: float | None = 1e3  # |dp| beyond this: the feasibility edge (constraint qualification fails)
+    bounds: tuple[float, float] = (-math.inf, math.inf)
+    targets: tuple[float, ...] = ()  # parameter values landed on exactly, in the order of travel
+
+
+class _Walker:
+    """The linear algebra of the extended system for one problem and one parameter."""
+
+    def __init__(self, problem: Problem, parameter: ParameterName, options: ContinuationOptions):
+        self.problem = problem
+        self.parameter = parameter
+        self.options = options
+        n = problem.n_x + problem.n_q
+        self.weight = np.concatenate([np.ones(n), np.full(problem.m, options.multiplier_weight), [1.0]])
+        self.ell = problem.system.EL
+
+    def vector(self, state: State) -> np.ndarray:
+        return np.concatenate([state.z, [state.parameters.value(self.parameter)]])
+
+    def params_at(self, like: State, p: float):
+        return like.parameters.with_value(self.parameter, p)
+
+    def extended(self, like: State, y: np.ndarray):
+        """``[F_z F_p]`` and ``F`` at ``y``."""
+        pr = self.problem
+        params = self.params_at(like, y[-1])
+        ev = pr.evaluate(y[:-1], params)
+        fp = pr.parameter_derivative(y[:-1], params, self.parameter)
+        return ev, fp
+
+    def bordered(self, ev, fp, normal):
+        k = ev.matrix()
+        import scipy.sparse as sp
+
+        if sp.issparse(k):
+            return sp.bmat([[k, sp.csc_matrix(fp[:, None])], [sp.csc_matrix(normal[None, :-1]), sp.csc_matrix([[normal[-1]]])]], format="csc")
+        size = k.shape[0]
+        out = np.empty((size + 1, size + 1))
+        out[:size, :size] = k
+        out[:size, size] = fp
+        out[size] = normal
+        return out
+
+    def tangent(self, state: State, previous: np.ndarray | None, sign: float = 1.0) -> np.ndarray:
+        """Unit tangent (W metric); oriented along ``previous`` if given, else with ``sign * dp/ds > 0``."""
+        y = self.vector(state)
+        ev, fp = self.extended(state, y)
+        if previous is None:
+            try:
+                dz = -state.kkt_factor.solve(fp)
+                t = np.concatenate([dz, [1.0]])
+            except SolverError:  # singular F_z (at a fold or branch point): a kernel vector of [F_z F_p]
+                k = ev.matrix()
+                k = k.toarray() if hasattr(k, "toarray") else k
+                _, _, vt = np.linalg.svd(np.hstack([k, fp[:, None]]))
+                t = vt[-1]
+            if sign * t[-1] < 0:
+                t = -t
+        else:
+            rhs = np.zeros(len(y))
+            rhs[-1] = 1.0
+            t = lu_solver(self.bordered(ev, fp, self.weight * previous))(rhs)
+        return t / math.sqrt(float(t @ (self.weight * t)))
+
+    def correct(self, like: State, y_pred: np.ndarray, normal: np.ndarray) -> State:
+        """Newton on ``F = 0, normal . W (y - y_pred) = 0`` from ``y_pred`` (residual-norm backtracking)."""
+        opts = self.options
+        wn = self.weight * normal
+        y = y_pred.copy()
+        ell = self.ell
+        if np.any(y[ell] <= 0):
+            raise SolverError("the predictor leaves a non-positive piece length")
+
+        def residual(yy):
+            ev, fp = self.extended(like, yy)
+            return ev, fp, np.concatenate([ev.residual, [wn @ (yy - y_pred)]])
+
+        ev, fp, r = residual(y)
+        for it in range(opts.max_corrector + 1):
+            norm = float(np.max(np.abs(r)))
+            if not math.isfinite(norm):
+                raise SolverError("non-finite residual in the corrector")
+            if norm <= opts.tol:
+                params = self.params_at(like, y[-1])
+                return State(self.problem, y[:-1], self.problem.parameters_from(y[:-1], params), norm, it)
+            if it == opts.max_corrector:
+                break
+            step = -lu_solver(self.bordered(ev, fp, wn))(r)
+            alpha = 1.0
+            shrinking = step[ell] < 0
+            if np.any(shrinking):
+                alpha = min(1.0, 0.9 * float(np.min(-y[ell][shrinking] / step[ell][shrinking])))
+            merit = float(r @ r)
+            while True:
+                y_new = y + alpha * step
+                ev_new, fp_new, r_new = residual(y_new)
+                if np.all(np.isfinite(r_new)) and float(r_new @ r_new) <= (1 - 1e-4 * alpha) * merit:
+                    break
+                alpha *= 0.5
+                if alpha < 1e-4:
+                    raise SolverError("corrector line search failed", residual=norm)
+            y, ev, fp, r = y_new, ev_new, fp_new, r_new
+        norm = float(np.max(np.abs(r)))
+        if norm <= 1e2 * opts.tol:
+            params = self.params_at(like, y[-1])
+            return State(self.problem, y[:-1], self.problem.parameters_from(y[:-1], params), norm, opts.max_corrector)
+        raise SolverError("corrector did not converge", residual=norm)
+
+    def point(self, state: State, previous_tangent: np.ndarray | None, sign: float = 1.0, target: bool = False) -> BranchPoint:
+        t = self.tangent(state, previous_tangent, sign)
+        index = state.index if self.options.detect_bifurcation else -1
+        return BranchPoint(state, t, state.parameters.value(self.parameter), index, target)
+
+    def land(self, current: BranchPoint, value: float) -> State:
+        """The state at ``p = value`` near ``current`` (natural-parameter predictor, Newton at fixed p)."""
+        t = current.tangent
+        s = (value - current.parameter) / t[-1]
+        y = self.vector(current.state) + s * t
+        params = self.params_at(current.state, value)
+        state = self.problem.solve(y[:-1], params, tol=self.options.tol, max_iter=20)
+        if float(np.max(np.abs(state.x - y[: self.problem.n_x]))) > self.options.corrector_distance:
+            raise SolverError("the landing moved too far from the predictor")
+        return state
+
+
+def _pressure_edge(state: State, options: ContinuationOptions) -> bool:
+    if options.max_pressure is None or not state.problem.area:
+        return False
+    return float(np.max(np.abs(state.pressure_differences))) > options.max_pressure
+
+
+@one_thread
+def continuation(problem: Problem, start: State, parameter: ParameterName, options: ContinuationOptions = ContinuationOptions(),
+                 *, direction: float = 1.0, tangent: np.ndarray | None = None) -> Branch:
+    """Follow the branch through ``start`` in ``parameter`` (others fixed) until a stop reason.
+
+    ``direction``: +1 towards larger parameter values, -1 towards smaller (ignored when ``tangent`` is
+    given, e.g. the direction of a new branch at a bifurcation).  ``start`` must be stationary.
+    """
+    opts = options
+    walk = _Walker(problem, parameter, opts)
+    first = walk.point(start, tangent, sign=direction)
+    points: list[BranchPoint] = [first]
+    events: list[Event] = []
+    targets = list(opts.targets)
+    sense = 1.0 if first.dp_ds >= 0 else -1.0
+    # targets behind the start are dropped, one at the start is landed on already
+    targets = [v for v in targets if (v - first.parameter) * sense >= -opts.event_tolerance]
+    if targets and abs(targets[0] - first.parameter) <= opts.event_tolerance:
+        points[0] = replace(first, target=True)
+        targets.pop(0)
+    current = points[0]
+    ds = opts.step
+    distance_limit = opts.corrector_distance
+
+    def stop(reason: StopReason, message: str) -> Branch:
+        return Branch(parameter, tuple(points), tuple(events), Stop(reason, message, current.parameter))
+
+    if not targets and opts.targets:
+        return stop(StopReason.REACHED, f"reached {parameter} = {current.parameter:.10g}")
+    while len(points) < opts.max_points:
+        y0 = walk.vector(current.state)
+        t0 = current.tangent
+        # a piece that would vanish within the step: shorten the step geometrically towards its zero
+        lengths = y0[walk.ell]
+        slopes = t0[walk.ell]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            to_zero = np.where(slopes < 0, -lengths / slopes, np.inf)
+        p_hit = int(np.argmin(to_zero))
+        if to_zero[p_hit] < ds:
+            if lengths[p_hit] <= opts.contact_floor:
+                event = _vanishing(walk, current, p_hit, float(to_zero[p_hit]))
+                events.append(event)
+                if event.kind in opts.stop_at:
+                    return stop(StopReason.EVENT, f"{event.kind.replace('_', ' ')} (piece {p_hit}) at {parameter} = {event.parameter:.10g}")
+                break
+            ds = max(min(ds, 0.7 * float(to_zero[p_hit])), opts.min_step)
+        # the next target, if the step would pass it: land on it at fixed parameter
+        landed = None
+        if targets:
+            s_target = (targets[0] - current.parameter) / t0[-1] if t0[-1] != 0 else math.inf
+            if 0 <= s_target <= ds * 1.000001:
+                try:
+                    landed = walk.point(walk.land(current, targets[0]), t0, target=True)
+                except SolverError:
+                    ds = 0.5 * min(ds, s_target) if s_target > 0 else 0.5 * ds
+                    if ds < opts.min_step:
+                        return stop(StopReason.STEP_TOO_SMALL, f"could not land on {parameter} = {targets[0]:.10g}")
+                    continue
+        if landed is not None:
+            new = landed
+        else:
+            y_pred = y0 + ds * t0
+            try:
+                state = walk.correct(current.state, y_pred, t0)
+                moved = float(np.max(np.abs(state.x - y_pred[: problem.n_x])))
+                if moved > distance_limit:
+                    raise SolverError(f"the corrector moved {moved:.3g} from the predictor")
+                new = walk.point(state, t0)
+                if float(new.tangent @ (walk.weight * t0)) < 0.5:
+                    raise SolverError("the tangent turned by more than 60 degrees")
+                if targets and (targets[0] - current.parameter) * (targets[0] - new.parameter) < 0:
+                    # the corrector overshot the next target: land on it from the current point instead
+                    landed = walk.point(walk.land(current, targets[0]), t0, target=True)
+                    new = landed
+            except SolverError as err:
+                ds *= 0.5
+                if ds < opts.min_step:
+                    return stop(StopReason.STEP_TOO_SMALL, f"step below {opts.min_step:g} at {parameter} = {current.parameter:.10g}: {err}")
+                continue
+        # the feasibility edge (dp blowing up, or degenerate constraints)
+        if _pressure_edge(new.state, opts) or (new.state.problem.area and new.state.constraint_margin() < 1e-9):
+            ev = Event("feasibility_edge", new.parameter, new.state, current.index, new.index)
+            events.append(ev)
+            if "feasibility_edge" in opts.stop_at:
+                return stop(StopReason.FEASIBILITY_EDGE,
+                            f"feasibility edge near {parameter} = {new.parameter:.10g}: |dp| = {np.max(np.abs(new.state.pressure_differences)):.3g}, "
+                            "the length and area constraints become degenerate")
+        # folds and bifurcations between current and new
+        found = _located_events(walk, current, new)
+        events.extend(found)
+        points.append(new)
+        if landed is not None:
+            targets.pop(0)
+        stopping = [e for e in found if e.kind in opts.stop_at]
+        if stopping:
+            current = new
+            e = stopping[0]
+            return stop(StopReason.EVENT, f"{e.kind} at {parameter} = {e.parameter:.10g} (index {e.index_before} -> {e.index_after})")
+        current = new
+        if opts.targets and not targets:
+            return stop(StopReason.REACHED, f"reached {parameter} = {current.parameter:.10g}")
+        if not opts.bounds[0] <= current.parameter <= opts.bounds[1]:
+            return stop(StopReason.BOUNDS, f"left [{opts.bounds[0]:g}, {opts.bounds[1]:g}] at {parameter} = {current.parameter:.10g}")
+        if landed is None:
+            growth = 2.0 if moved <= 0 else min(2.0, max(0.5, math.sqrt(0.25 * distance_limit / moved)))
+            ds = min(opts.max_step, growth * ds)
+    return stop(StopReason.MAX_POINTS, f"{opts.max_points} points, last at {parameter} = {current.parameter:.10g}")
+
+
+def _vanishing(walk: _Walker, current: BranchPoint, piece: int, s_zero: float) -> Event:
+    """A piece reaches zero length: the state there by linear extrapolation along the tangent (error O(ell^2))."""
+    y = walk.vector(current.state) + s_zero * current.tangent
+    y[walk.ell[piece]] = 0.0
+    params = walk.params_at(current.state, y[-1])
+    state = State(walk.problem, y[:-1], walk.problem.parameters_from(y[:-1], params), float("nan"), 0)
+    kind = "contact_vanishes" if walk.problem.cluster.pieces[piece].kind == "contact" else "free_arc_vanishes"
+    return Event(kind, float(y[-1]), state, current.index, current.index, 0, piece, current.tangent)
+
+
+def _located_events(walk: _Walker, a: BranchPoint, b: BranchPoint) -> list[Event]:
+    """Folds (dp/ds changes sign) and bifurcations (index changes beyond the folds) between two points."""
+    out: list[Event] = []
+    fold = (a.dp_ds > 0) != (b.dp_ds > 0) and a.dp_ds != 0 and b.dp_ds != 0
+    if fold:
+        out.append(_locate_fold(walk, a, b))
+    if walk.options.detect_bifurcation and a.index >= 0 and b.index >= 0:
+        crossing = abs(b.index - a.index) - (1 if fold else 0)
+        if crossing > 0:
+            out.append(_locate_index_change(walk, a, b, fold))
+    return out
+
+
+def _secant_state(walk: _Walker, a: BranchPoint, b: BranchPoint, fraction: float) -> State:
+    """The state a fraction of the way from a to b along the branch (arclength constraint along a's tangent)."""
+    ya, yb = walk.vector(a.state), walk.vector(b.state)
+    s_total = float((yb - ya) @ (walk.weight * a.tangent))
+    return walk.correct(a.state, ya + fraction * s_total * a.tangent, a.tangent)
+
+
+def _locate_fold(walk: _Walker, a: BranchPoint, b: BranchPoint, iterations: int = 40) -> Event:
+    lo, hi = 0.0, 1.0
+    best = b
+    for _ in range(iterations):
+        if abs(best.parameter - a.parameter) > 0 and abs(hi - lo) * abs(b.parameter - a.parameter) < walk.options.event_tolerance:
+            break
+        mid = 0.5 * (lo + hi)
+        try:
+            pt = walk.point(_secant_state(walk, a, b, mid), a.tangent)
+        except SolverError:
+            break
+        if (pt.dp_ds > 0) == (a.dp_ds > 0):
+            lo = mid
+        else:
+            hi = mid
+        best = pt
+    return Event("fold", best.parameter, best.state, a.index, b.index, 1, None, best.tangent)
+
+
+def _locate_index_change(walk: _Walker, a: BranchPoint, b: BranchPoint, fold: bool, iterations: int = 60) -> Event:
+    """Bisection on the index between a and b until the parameter bracket is below the event tolerance."""
+    lo, hi = 0.0, 1.0
+    lo_pt, hi_pt = a, b
+    for _ in range(iterations):
+        if abs(hi_pt.parameter - lo_pt.parameter) <= walk.options.event_tolerance:
+            break
+        mid = 0.5 * (lo + hi)
+        try:
+            pt = walk.point(_secant_state(walk, a, b, mid), a.tangent)
+        except SolverError:
+            break
+        if pt.index == a.index:
+            lo, lo_pt = mid, pt
+        else:
+            hi, hi_pt = mid, pt
+    crossing = abs(b.index - a.index) - (1 if fold else 0)
+    # reported: the state just past the crossing, at the bracket's midpoint parameter
+    where = 0.5 * (lo_pt.parameter + hi_pt.parameter)
+    return Event("bifurcation", where, hi_pt.state, a.index, b.index, crossing, None, hi_pt.tangent)
+
+
+# -- branch switching ---------------------------------------------------------------------------------
+
+
+def critical_modes(event: Event, count: int | None = None) -> np.ndarray:
+    """The modes (over x and free parameters) whose eigenvalues cross zero at a located bifurcation."""
+    k = count or max(event.crossing, 1)
+    spec = event.state.spectrum(k + 2)
+    order = np.argsort(np.abs(spec.eigenvalues))[:k]
+    return spec.modes[:, order]
+
+
+@one_thread
+def switch_branch(problem: Problem, event: Event, parameter: ParameterName, mode: np.ndarray, *, eps: float = 1e-2,
+                  options: ContinuationOptions = ContinuationOptions()) -> BranchPoint:
+    """The first point of the branch that leaves a bifurcation along ``mode`` (a combination of critical modes).
+
+    At a symmetry-breaking (pitchfork) bifurcation the new branch leaves with ``dp/ds = 0`` along the
+    critical mode, completed with its multipliers (``J^T phi_lambda = -H phi_x``); the point is corrected on
+    the hyperplane ``d . W (y - y_b) = eps`` through the bifurcation point.
+    """
+    walk = _Walker(problem, parameter, options)
+    st = event.state
+    ev = st.evaluation
+    n = problem.n_x + problem.n_q
+    phi_x = np.asarray(mode, dtype=float)
+    jac = ev.constraint_jacobian
+    jac = jac.toarray() if hasattr(jac, "toarray") else jac
+    hess = ev.hessian
+    phi_l, *_ = np.linalg.lstsq(jac.T, -hess @ phi_x, rcond=None)
+    d = np.concatenate([phi_x, phi_l, [0.0]])
+    d /= math.sqrt(float(d @ (walk.weight * d)))
+    y_b = walk.vector(st)
+    state = walk.correct(st, y_b + eps * d, d)
+    return walk.point(state, d)

@@ -1,0 +1,121 @@
+"""Descent to a stable state at fixed parameters: projected saddle-free Newton on the constraint manifold.
+
+Newton on the KKT system converges to whatever stationary point is near, saddles included.  To reach the
+*stable* state that an unstable one decays into (what a real sample does), this walks downhill in energy
+on ``g(x) = 0`` instead:
+
+* multipliers by least squares, ``lambda = argmin |grad E + J^T lambda|``;
+* the reduced Hessian of the Lagrangian on the null space ``Z`` of ``J`` in the L2 metric ``G``
+  (:mod:`._stability`), each eigenvalue ``mu`` replaced by ``max(|mu|, floor)`` (saddle-free Newton:
+  negative directions are descended, not ascended);
+* a step ``dx = -Z U diag(1/|mu|) U^T Z^T grad L``, projected back onto the constraints, with backtracking
+  on the energy.
+
+Once the reduced Hessian is positive and the reduced gradient small, Newton on the full KKT system
+polishes the minimum; the result is returned only if its index (counted in full) is 0.  Free lattice
+parameters of the problem are unknowns of the descent too (e.g. the spacing, for the least energy over R).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from ..errors import SolverError
+from ._problem import State
+from ._stability import metric, null_space, project_onto_constraints
+from ._threads import one_thread
+
+
+def _reduced(state_like: State, x: np.ndarray, lam: np.ndarray):
+    pr, params = state_like.problem, state_like.parameters
+    ev = pr.evaluate(np.concatenate([x, lam]), params)
+    grad = ev.residual[: len(x)]
+    jac = ev.constraint_jacobian
+    jac = jac.toarray() if sp.issparse(jac) else np.asarray(jac)
+    hess = ev.hessian
+    z = null_space(jac)
+    st = State(pr, np.concatenate([x, lam]), params)
+    hr = z.T @ hess @ z
+    gr = z.T @ (metric(st)[:, None] * z)
+    mu, u = sla.eigh(0.5 * (hr + hr.T), 0.5 * (gr + gr.T))
+    return grad, z, mu, u
+
+
+def _multipliers(state_like: State, x: np.ndarray) -> np.ndarray:
+    pr, params = state_like.problem, state_like.parameters
+    ev = pr.evaluate(np.concatenate([x, np.zeros(pr.m)]), params)
+    jac = ev.constraint_jacobian
+    jac = jac.toarray() if sp.issparse(jac) else np.asarray(jac)
+    lam, *_ = np.linalg.lstsq(jac.T, -ev.residual[: len(x)], rcond=None)
+    return lam
+
+
+def _energy(state_like: State, x: np.ndarray) -> float:
+    pr = state_like.problem
+    return pr.evaluate(np.concatenate([x, np.zeros(pr.m)]), state_like.parameters).energy
+
+
+@one_thread
+def descend(state: State, direction: np.ndarray | None = None, eps: float = 0.0, *, floor: float = 0.1, max_step: float = 0.1,
+            max_iter: int = 300, polish_at: float = 1e-5, tol: float = 1e-11) -> State:
+    """The stable state reached downhill from ``state`` (optionally kicked by ``eps * direction`` first).
+
+    ``direction`` is over the curve unknowns and the free lattice parameters.  Raises SolverError when no
+    stable state is reached (the last state is in ``err.state``).
+    """
+    pr = state.problem
+    n = pr.n_x + pr.n_q
+    x = state.z[:n].copy()
+    if direction is not None and eps:
+        x = x + eps * np.asarray(direction, dtype=float)
+    x = project_onto_constraints(state, x, max_step=0.05)
+    energy = _energy(state, x)
+    stalled = 0
+    last = None
+    for _ in range(max_iter):
+        lam = _multipliers(state, x)
+        grad, z, mu, u = _reduced(state, x, lam)
+        rg = z.T @ grad
+        coef = (u.T @ rg) / np.maximum(np.abs(mu), floor)
+        dy = -z @ (u @ coef)
+        last = State(pr, np.concatenate([x, lam]), pr.parameters_from(np.concatenate([x, lam]), state.parameters))
+        gnorm = float(np.max(np.abs(grad)))
+        if np.min(mu) > 0 and (gnorm < polish_at or (gnorm < 1e-2 and stalled >= 3)):
+            polished = _polish(last, tol)
+            if polished is not None:
+                return polished
+        big = float(np.max(np.abs(dy)))
+        alpha = min(1.0, max_step / big) if big > 0 else 1.0
+        while True:
+            try:
+                x_new = project_onto_constraints(state, x + alpha * dy, max_step=0.05)
+                e_new = _energy(state, x_new)
+                if e_new <= energy + 1e-14 * max(1.0, abs(energy)):
+                    break
+            except SolverError:
+                pass
+            alpha *= 0.5
+            if alpha < 1e-9:
+                polished = _polish(last, tol)
+                if polished is not None:
+                    return polished
+                raise SolverError(f"descent stalled at E = {energy:.10g} without reaching a stable state", state=last)
+        stalled = stalled + 1 if energy - e_new < 1e-12 * max(1.0, abs(energy)) else 0
+        x, energy = x_new, e_new
+        if stalled >= 30:
+            break
+    polished = _polish(last, tol) if last is not None else None
+    if polished is not None:
+        return polished
+    raise SolverError(f"descent did not reach a stable state (E = {energy:.10g})", state=last)
+
+
+def _polish(state: State, tol: float) -> State | None:
+    """Newton on the KKT system from a near-minimum; the result only if it is stable."""
+    try:
+        out = state.problem.solve(state.z, state.parameters, tol=tol)
+    except SolverError:
+        return None
+    return out if out.index == 0 else None
