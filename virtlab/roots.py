@@ -23,12 +23,14 @@ def bracketed_newton(
     tol: float = 1e-15,
     max_iter: int = 200,
     what: str = "root",
+    residual_tol: float = 0.0,
 ) -> FloatArray:
     """Solve ``g(u) = 0`` elementwise for ``u`` in ``[lower, upper]``, where ``g`` changes sign.
 
     ``residual(u)`` returns ``(g, dg/du)``; ``initial`` is an optional first guess inside the bracket.  Newton steps that leave the current bracket are
     replaced by bisection, so the iteration always converges; it stops when the step is below
-    ``tol * max(1, |u|)``, or ``g`` is exactly zero.
+    ``tol * max(1, |u|)``, or ``|g| <= residual_tol`` (exactly zero by default: for a ``g`` computed with
+    rounding noise, such as a force from an iterative solve, give the noise level).
 
     Raises
     ------
@@ -52,8 +54,9 @@ def bracketed_newton(
         trial = u + step
         inside = np.isfinite(trial) & (trial > np.minimum(lo, hi)) & (trial < np.maximum(lo, hi))
         new = np.where(inside, trial, 0.5 * (lo + hi))
-        done = (np.abs(new - u) <= tol * np.maximum(1.0, np.abs(u))) | (g == 0)
-        u = np.where(g == 0, u, new)
+        hit = np.abs(g) <= residual_tol
+        done = (np.abs(new - u) <= tol * np.maximum(1.0, np.abs(u))) | hit
+        u = np.where(hit, u, new)
         if np.all(done):
             return u
     g, _ = residual(u)

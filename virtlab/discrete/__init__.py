@@ -1,27 +1,61 @@
-"""The discrete-curve solver: cells as closed elastic curves of spectral pieces (docs/discrete_solver.md).
+"""The discrete-curve model and its equilibrium engine (docs/discrete_solver.md, docs/engine.md).
 
-Public API
-----------
-DiscreteSolver : the Solver of :mod:`virtlab.solvers` (registered as ``"discrete"``)
-DiscreteState : the rich result of one relaxed state
-choose_resolution : the smallest nodes_per_piece meeting a tolerance
-Cluster, Piece, Traversal, periodic_lattice, doublet, glue : the graph of cells and contacts
+Cells are closed elastic curves made of spectral pieces (free arcs and shared contacts); one engine serves
+periodic lattices and finite clusters.
+
+Model
+-----
+Cluster, Piece, Traversal, glue, periodic_lattice, doublet : the graph of cells and contacts
+System, Evaluation, Layout : the energy, constraints and exact derivatives (KKT residual and matrix)
+Problem, Parameters, Geometry, Cells, State : a problem with its loads as parameters, and its states
+
+Engine
+------
+newton, initial_multipliers : stationary states (minima and saddles)
+constrained_spectrum, Spectrum, energy_along, project_onto_constraints : stability (the index, counted in full)
+continuation, ContinuationOptions, Branch, BranchPoint, Event, Stop, StopReason : one pseudo-arclength engine
+critical_modes, switch_branch : branch switching at a located bifurcation
+descend : to the stable state an unstable one decays into
+follow, Path, Transition : what a real sample does along a load (stable branch, switches, jumps)
+
+Lattices and the periodic solver
+--------------------------------
+lattice_start, lattice_geometry, with_area : the paper's lattice cells as problems
+DiscreteSolver, choose_resolution, symmetric_cell_stability, feasibility_limit : the Solver of the protocols
 """
 
 from ..solvers import register_solver
+from ._continuation import (
+    Branch,
+    BranchPoint,
+    ContinuationOptions,
+    Event,
+    EventKind,
+    Stop,
+    StopReason,
+    continuation,
+    critical_modes,
+    switch_branch,
+)
+from ._descent import descend
+from ._follow import Path, Transition, follow
+from ._geometry import centroid, centroids, contact_straightness, contact_tilts, distance_to_polyline, outline, winding_numbers
 from ._graph import Cluster, Piece, Traversal, doublet, glue, periodic_lattice
-from ._solver import DiscreteSolver, DiscreteState, choose_resolution
+from ._lattices import lattice_geometry, lattice_start, with_area
+from ._newton import initial_multipliers, newton
+from ._problem import PARAMETER_NAMES, Cells, Geometry, ParameterName, Parameters, Problem, State
+from ._solver import DiscreteSolver, choose_resolution, feasibility_limit, symmetric_cell_stability
+from ._stability import Spectrum, constrained_spectrum, energy_along, project_onto_constraints
+from ._system import Evaluation, Layout, System
 
 register_solver("discrete", DiscreteSolver)
 
 __all__ = [
-    "Cluster",
-    "DiscreteSolver",
-    "DiscreteState",
-    "Piece",
-    "Traversal",
-    "choose_resolution",
-    "doublet",
-    "glue",
-    "periodic_lattice",
+    "Branch", "BranchPoint", "Cells", "Cluster", "ContinuationOptions", "DiscreteSolver", "Evaluation", "Event", "EventKind",
+    "Geometry", "Layout", "PARAMETER_NAMES", "ParameterName", "Parameters", "Path", "Piece", "Problem", "Spectrum", "State",
+    "Stop", "StopReason", "System", "Transition", "Traversal", "centroid", "centroids", "choose_resolution",
+    "constrained_spectrum", "contact_straightness", "contact_tilts", "continuation", "critical_modes", "descend",
+    "distance_to_polyline", "doublet", "energy_along", "feasibility_limit", "follow", "glue", "initial_multipliers",
+    "lattice_geometry", "lattice_start", "newton", "outline", "periodic_lattice", "project_onto_constraints",
+    "switch_branch", "symmetric_cell_stability", "with_area", "winding_numbers",
 ]

@@ -131,12 +131,12 @@ class ContinuationOptions:
     tol: float = 1e-10  # corrector tolerance (max-norm of the KKT residual)
     max_corrector: int = 12
     corrector_distance: float = 0.05  # largest max-norm move of the shape unknowns from the predictor
-    multiplier_weight: float = 1e-2
+    multiplier_weight: float = 1e-4
     detect_bifurcation: bool = True
     locate: bool = True
     event_tolerance: float = 1e-9  # events located to this distance in the parameter
     stop_at: frozenset = frozenset({"contact_vanishes", "free_arc_vanishes", "feasibility_edge"})
-    contact_floor: float = 1e-7  # a piece shorter than this has vanished (the event is extrapolated to 0)
+    contact_floor: float = 1e-5  # a piece shorter than this has vanished (its zero is extrapolated, error ~ floor^4)
     max_pressure: float | None = 1e3  # |dp| beyond this: the feasibility edge (constraint qualification fails)
     bounds: tuple[float, float] = (-math.inf, math.inf)
     targets: tuple[float, ...] = ()  # parameter values landed on exactly, in the order of travel
@@ -237,6 +237,9 @@ class _Walker:
                     break
                 alpha *= 0.5
                 if alpha < 1e-4:
+                    if norm <= 1e3 * opts.tol:  # at the rounding floor of the residual already
+                        params = self.params_at(like, y[-1])
+                        return State(self.problem, y[:-1], self.problem.parameters_from(y[:-1], params), norm, it)
                     raise SolverError("corrector line search failed", residual=norm)
             y, ev, fp, r = y_new, ev_new, fp_new, r_new
         norm = float(np.max(np.abs(r)))
@@ -284,8 +287,9 @@ def continuation(problem: Problem, start: State, parameter: ParameterName, optio
     targets = list(opts.targets)
     sense = 1.0 if first.dp_ds >= 0 else -1.0
     # targets behind the start are dropped, one at the start is landed on already
-    targets = [v for v in targets if (v - first.parameter) * sense >= -opts.event_tolerance]
-    if targets and abs(targets[0] - first.parameter) <= opts.event_tolerance:
+    at_start = 1e-14 * max(1.0, abs(first.parameter))
+    targets = [v for v in targets if (v - first.parameter) * sense >= -at_start]
+    if targets and abs(targets[0] - first.parameter) <= at_start:
         points[0] = replace(first, target=True)
         targets.pop(0)
     current = points[0]
@@ -308,7 +312,7 @@ def continuation(problem: Problem, start: State, parameter: ParameterName, optio
         p_hit = int(np.argmin(to_zero))
         if to_zero[p_hit] < ds:
             if lengths[p_hit] <= opts.contact_floor:
-                event = _vanishing(walk, current, p_hit, float(to_zero[p_hit]))
+                event = _vanishing(walk, current, points[-2] if len(points) > 1 else None, p_hit, float(to_zero[p_hit]))
                 events.append(event)
                 if event.kind in opts.stop_at:
                     return stop(StopReason.EVENT, f"{event.kind.replace('_', ' ')} (piece {p_hit}) at {parameter} = {event.parameter:.10g}")
@@ -377,14 +381,40 @@ def continuation(problem: Problem, start: State, parameter: ParameterName, optio
     return stop(StopReason.MAX_POINTS, f"{opts.max_points} points, last at {parameter} = {current.parameter:.10g}")
 
 
-def _vanishing(walk: _Walker, current: BranchPoint, piece: int, s_zero: float) -> Event:
-    """A piece reaches zero length: the state there by linear extrapolation along the tangent (error O(ell^2))."""
-    y = walk.vector(current.state) + s_zero * current.tangent
-    y[walk.ell[piece]] = 0.0
-    params = walk.params_at(current.state, y[-1])
-    state = State(walk.problem, y[:-1], walk.problem.parameters_from(y[:-1], params), float("nan"), 0)
+def _vanishing(walk: _Walker, current: BranchPoint, previous: BranchPoint | None, piece: int, s_zero: float) -> Event:
+    """A piece reaches zero length: located by cubic Hermite extrapolation of its length in the parameter.
+
+    Through the last two points (lengths and their derivatives along the branch) the error is O(h^4) with h
+    the last step, against O(ell^2) for the linear extrapolation ``p + s_zero dp/ds`` used without a
+    previous point.  The event's state is the last regular state before the zero (a state with a
+    zero-length piece has no bending energy to evaluate); its ``parameter`` is the located zero.
+    """
     kind = "contact_vanishes" if walk.problem.cluster.pieces[piece].kind == "contact" else "free_arc_vanishes"
-    return Event(kind, float(y[-1]), state, current.index, current.index, 0, piece, current.tangent)
+    k = walk.ell[piece]
+    p1, l1, d1 = current.parameter, current.state.z[k], current.tangent[k] / current.dp_ds
+    p_zero = p1 - l1 / d1
+    if previous is not None and previous.dp_ds != 0 and previous.parameter != p1:
+        p0, l0, d0 = previous.parameter, previous.state.z[k], previous.tangent[k] / previous.dp_ds
+        h = p1 - p0
+
+        def hermite(p):
+            t = (p - p0) / h
+            h00, h10, h01, h11 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t, -2 * t**3 + 3 * t**2, t**3 - t**2
+            dh00, dh10, dh01, dh11 = (6 * t**2 - 6 * t) / h, 3 * t**2 - 4 * t + 1, (-6 * t**2 + 6 * t) / h, 3 * t**2 - 2 * t
+            return h00 * l0 + h10 * h * d0 + h01 * l1 + h11 * h * d1, dh00 * l0 + dh10 * d0 + dh01 * l1 + dh11 * d1
+
+        p = p_zero
+        for _ in range(20):
+            val, der = hermite(p)
+            if der == 0:
+                break
+            step = val / der
+            p -= step
+            if abs(step) <= 1e-16 * max(1.0, abs(p)):
+                break
+        if abs(p - p1) <= 2 * abs(p_zero - p1) + 1e-14:  # keep only a sane correction of the linear estimate
+            p_zero = p
+    return Event(kind, float(p_zero), current.state, current.index, current.index, 0, piece, current.tangent)
 
 
 def _located_events(walk: _Walker, a: BranchPoint, b: BranchPoint) -> list[Event]:

@@ -39,7 +39,10 @@ def _reduced(state_like: State, x: np.ndarray, lam: np.ndarray):
     st = State(pr, np.concatenate([x, lam]), params)
     hr = z.T @ hess @ z
     gr = z.T @ (metric(st)[:, None] * z)
-    mu, u = sla.eigh(0.5 * (hr + hr.T), 0.5 * (gr + gr.T))
+    try:
+        mu, u = sla.eigh(0.5 * (hr + hr.T), 0.5 * (gr + gr.T))
+    except np.linalg.LinAlgError:
+        raise SolverError("the descent reached a degenerate state (a piece length near zero)") from None
     return grad, z, mu, u
 
 
@@ -69,12 +72,17 @@ def descend(state: State, direction: np.ndarray | None = None, eps: float = 0.0,
     n = pr.n_x + pr.n_q
     x = state.z[:n].copy()
     if direction is not None and eps:
-        x = x + eps * np.asarray(direction, dtype=float)
+        kick = eps * np.asarray(direction, dtype=float)
+        ell = pr.system.EL
+        while np.any(x[ell] + kick[ell] <= 0.5 * x[ell]):  # a kick never more than halves a piece
+            kick *= 0.5
+        x = x + kick
     x = project_onto_constraints(state, x, max_step=0.05)
     energy = _energy(state, x)
     stalled = 0
     last = None
-    for _ in range(max_iter):
+    polished_at = -10
+    for it in range(max_iter):
         lam = _multipliers(state, x)
         grad, z, mu, u = _reduced(state, x, lam)
         rg = z.T @ grad
@@ -82,7 +90,8 @@ def descend(state: State, direction: np.ndarray | None = None, eps: float = 0.0,
         dy = -z @ (u @ coef)
         last = State(pr, np.concatenate([x, lam]), pr.parameters_from(np.concatenate([x, lam]), state.parameters))
         gnorm = float(np.max(np.abs(grad)))
-        if np.min(mu) > 0 and (gnorm < polish_at or (gnorm < 1e-2 and stalled >= 3)):
+        if np.min(mu) > 0 and (gnorm < polish_at or (gnorm < 1e-2 and stalled >= 3)) and it - polished_at >= 5:
+            polished_at = it
             polished = _polish(last, tol)
             if polished is not None:
                 return polished
@@ -115,7 +124,7 @@ def descend(state: State, direction: np.ndarray | None = None, eps: float = 0.0,
 def _polish(state: State, tol: float) -> State | None:
     """Newton on the KKT system from a near-minimum; the result only if it is stable."""
     try:
-        out = state.problem.solve(state.z, state.parameters, tol=tol)
+        out = state.problem.solve(state.z, state.parameters, tol=tol, max_iter=12)
     except SolverError:
         return None
     return out if out.index == 0 else None

@@ -18,7 +18,6 @@ index of every state says which), and stops where it folds back.  Every transiti
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 from typing import Literal
 
@@ -96,8 +95,7 @@ def follow(start: State, parameter: ParameterName, targets=(), *, branch: Branch
     points: list[BranchPoint] = []
     state = start
     if branch == "stable" and state.index > 0:
-        spec = state.spectrum(state.index)
-        stable = _stabilise(state, [spec.modes[:, k] for k in range(spec.modes.shape[1])], parameter, p0)
+        stable = stabilised(state)
         transitions.append(Transition("unstable_start", "descended", p0, state.energy, stable.energy, state.index, 0, 0, state, stable))
         state = stable
     remaining = list(targets)
@@ -133,13 +131,30 @@ def follow(start: State, parameter: ParameterName, targets=(), *, branch: Branch
             return Path(parameter, tuple(points), tuple(transitions), br.stop)
         if branch == "symmetric":
             return Path(parameter, tuple(points), tuple(transitions), br.stop)
+        # the point after the event is past it (unstable, or on the far side of a fold): not part of the path;
+        # a target landed on there is landed on again from the stable state beyond
+        last = points.pop()
+        if last.target:
+            remaining.insert(0, last.parameter)
         # the stable branch ends or loses stability here: find the stable state just beyond
-        p_next = _beyond(e.parameter, sense, remaining)
         modes = _modes(e)
-        after = _stabilise(e.state, modes, parameter, p_next)
+        after, p_next, old_energy = None, None, None
+        for scale in (1.0, 1e-1, 1e-2, 1e-3):  # nearer when the event is close to an edge of the admissible loads
+            p_next = _beyond(e.parameter, sense, remaining, scale)
+            try:
+                after, old_energy = _stabilise(e.state, modes, parameter, p_next, with_reference=True)
+                break
+            except SolverError as err:
+                failure = err
+        if after is None:
+            raise failure
         moved = float(np.max(np.abs(after.x - e.state.x)))
-        action: Action = "switched" if moved < 0.05 and abs(after.energy - e.energy) < 1e-4 * max(1.0, abs(e.energy)) else "jumped"
-        transitions.append(Transition(e.kind, action, e.parameter, e.energy, after.energy, e.index_before, e.index_after, e.crossing, e.state, after))
+        # energy released: the old branch's energy at the same load (if it still exists there) minus the new one
+        released = (old_energy - after.energy) if old_energy is not None else None
+        continuous = moved < 0.05 and (released is None or abs(released) < 1e-6 * max(1.0, abs(e.energy)))
+        action: Action = "switched" if continuous else "jumped"
+        energy_before = old_energy if old_energy is not None else e.energy
+        transitions.append(Transition(e.kind, action, e.parameter, energy_before, after.energy, e.index_before, e.index_after, e.crossing, e.state, after))
         state = after
         if remaining and abs(p_next - remaining[0]) <= 1e-14 * max(1.0, abs(p_next)):
             points.append(BranchPoint(after, np.zeros(len(after.z) + 1), p_next, after.index, True))
@@ -149,9 +164,25 @@ def follow(start: State, parameter: ParameterName, targets=(), *, branch: Branch
     return Path(parameter, tuple(points), tuple(transitions), Stop(StopReason.MAX_POINTS, f"{max_segments} branch segments", state.parameters.value(parameter)))
 
 
-def _beyond(value: float, sense: float, remaining: list[float]) -> float:
-    """A load just past an event (a relative 1e-6), or the next target if that comes first."""
-    step = 1e-6 * max(1.0, abs(value))
+BEYOND = 1e-5  # how far past an event (relative) the stable state is looked for
+
+
+def stabilised(state: State) -> State:
+    """``state`` if it is stable, else the stable state it decays into (kicks along its unstable modes, descents)."""
+    if state.index == 0:
+        return state
+    spec = state.spectrum(state.index)
+    parameter = "volume" if state.parameters.spacing is None else "spacing"
+    return _stabilise(state, [spec.modes[:, k] for k in range(spec.modes.shape[1])], parameter, state.parameters.value(parameter))
+
+
+def _beyond(value: float, sense: float, remaining: list[float], scale: float = 1.0) -> float:
+    """A load just past an event (relative :data:`BEYOND`), or the next target if that comes first.
+
+    Far enough that the new branch's amplitude and lowest eigenvalue are resolved (its index is then
+    reliable), near enough that no other transition is expected in between.
+    """
+    step = scale * BEYOND * max(1.0, abs(value))
     p_next = value + sense * step
     if remaining and (remaining[0] - value) * sense <= step:
         p_next = remaining[0]
@@ -170,25 +201,64 @@ def _modes(event: Event) -> list[np.ndarray]:
     return out
 
 
-def _stabilise(near: State, modes: list[np.ndarray], parameter: ParameterName, value: float, eps: float = 2e-2) -> State:
-    """The lowest stable state at ``parameter = value`` reached from ``near``: Newton, then descents from kicks."""
+def _stabilise(near: State, modes: list[np.ndarray], parameter: ParameterName, value: float, with_reference: bool = False):
+    """The stable state at ``parameter = value`` that a sample at ``near`` goes to.
+
+    Candidates: Newton from ``near`` itself, then, along each critical mode and its opposite, Newton from
+    kicks of growing size (a supercritical branch is found this way, continuously) and, only where no kick
+    gives a stable state, a descent from the kick.  A continuous candidate (close to ``near`` in shape and
+    energy) is preferred; among several the one of least energy (mirror images tie; the first is kept).
+    """
     at = near.with_parameters(near.parameters.with_value(parameter, value))
+    pr = near.problem
+    n = pr.n_x + pr.n_q
     candidates: list[State] = []
+
+    def newton_from(z) -> State | None:
+        try:
+            s = pr.solve(z, at.parameters, max_iter=12)
+        except SolverError:
+            return None
+        return s if s.index == 0 else None
+
+    reference = None  # the state that continues ``near``'s branch at the new load, stable or not
     try:
-        s = near.problem.solve(at.z, at.parameters)
-        if s.index == 0:
-            candidates.append(s)
+        continued = pr.solve(at.z, at.parameters, max_iter=12)
+        if float(np.max(np.abs(continued.x - near.x))) < 0.05:
+            reference = continued.energy
+        if continued.index == 0:
+            candidates.append(continued)
     except SolverError:
         pass
-    moved_load = near.parameters.value(parameter) != value
-    kicks = ([(None, 0.0)] if moved_load or not modes else []) + [(sign * m / max(np.max(np.abs(m)), 1e-300), eps) for m in modes for sign in (1.0, -1.0)]
-    for direction, size in kicks:
-        if direction is not None and not np.any(direction):
-            continue
+    for m in modes:
+        m = m / max(float(np.max(np.abs(m))), 1e-300)
+        for sign in (1.0, -1.0):
+            found = None
+            for eps in (3e-3, 1e-2, 3e-2):
+                z = at.z.copy()
+                z[:n] += sign * eps * m
+                if np.any(z[pr.system.EL] <= 0):
+                    continue
+                found = newton_from(z)
+                if found is not None:
+                    break
+            if found is None:
+                try:
+                    found = descend(at, sign * m, 2e-2)
+                except SolverError:
+                    found = None
+            if found is not None:
+                candidates.append(found)
+    if not candidates:
         try:
-            candidates.append(descend(at, direction, size))
+            candidates.append(descend(at))
         except SolverError:
-            continue
+            pass
     if not candidates:
         raise SolverError(f"no stable state found at {parameter} = {value:.10g} near the event", state=near)
-    return min(candidates, key=lambda s: s.energy)
+    scale = max(1.0, abs(near.energy))
+    continuous = [s for s in candidates if float(np.max(np.abs(s.x - near.x))) < 0.1 and abs(s.energy - near.energy) < 1e-3 * scale]
+    pool = continuous or candidates
+    best = min(s.energy for s in pool)
+    chosen = next(s for s in pool if s.energy <= best + 1e-12 * scale)
+    return (chosen, reference) if with_reference else chosen

@@ -238,6 +238,13 @@ class Problem:
                        gauge_angle=self.system.gauge_angle, geometry=self.geometry, cells=self.cells, area=self.area,
                        free=free, adhesion_table=self.adhesion_table)
 
+    def convert(self, state: "State") -> "State":
+        """``state`` (of the same graph, windings and constraints, other free parameters) as a state of this problem."""
+        other = state.problem
+        params = state.parameters
+        z = self.pack(state.x, other.multipliers(state.z), params)
+        return State(self, z, params, state.residual, state.iterations)
+
     def with_area(self, area: bool) -> "Problem":
         return Problem(self.cluster, self.order, windings=self.system.tangent_offsets, gauge_point=self.system.gauge_point,
                        gauge_angle=self.system.gauge_angle, geometry=self.geometry, cells=self.cells, area=area,
