@@ -1,9 +1,11 @@
 """The run: a Protocol driven through a Solver, measured into pandas tables (PyBaMM's ``Simulation``).
 
-``run(protocol)`` returns a :class:`Result` with two DataFrames of fixed schema:
+``run(protocol)`` returns a :class:`Result` with three DataFrames of fixed schema:
 
-* ``curve``: one row per relaxation (see :data:`CURVE_COLUMNS`);
-* ``summary``: one row per omega (see :data:`virtlab.measure.SUMMARY_COLUMNS`).
+* ``curve``: one row per relaxation, with the index (unstable directions) and stability of each state
+  (see :data:`CURVE_COLUMNS`);
+* ``summary``: one row per omega (see :data:`virtlab.measure.SUMMARY_COLUMNS`);
+* ``events``: one row per transition met along the load (bifurcations, folds, pull-off; see :data:`EVENT_COLUMNS`).
 """
 
 from __future__ import annotations
@@ -18,8 +20,7 @@ from . import measure
 from .errors import InputError, SolverError
 from .protocols import Protocol
 from .scene import Scene
-from .solvers import CellStates, Solver, get_solver
-from .types import FloatArray
+from .solvers import AnalyticSolver, CellStates, LoadTest, Shape, Solver, get_solver
 
 CURVE_COLUMNS = (
     "lattice",
@@ -37,18 +38,26 @@ CURVE_COLUMNS = (
     "line_tension",
     "pressure_difference",
     "min_eigenvalue",
+    "index",
     "stable",
     "failure_point",
 )
 
-
-@dataclass(frozen=True)
-class Shape:
-    """One cell outline at one load, for figures."""
-
-    label: str
-    spacing: float
-    outline: FloatArray
+EVENT_COLUMNS = (
+    "lattice",
+    "omega",
+    "kind",
+    "action",
+    "R",
+    "strain",
+    "area_strain",
+    "energy_before",
+    "energy_after",
+    "index_before",
+    "index_after",
+    "crossing",
+    "description",
+)
 
 
 @dataclass(frozen=True)
@@ -56,22 +65,36 @@ class SceneRun:
     """Everything computed for one scene (one omega)."""
 
     scene: Scene
-    states: CellStates
+    test: LoadTest
     summary: measure.Summary
-    stopped_at_failure: bool
-    reaches_failure: bool
-    shapes: tuple[Shape, ...]
+
+    @property
+    def states(self) -> CellStates:
+        return self.test.states
+
+    @property
+    def shapes(self) -> tuple[Shape, ...]:
+        return self.test.shapes
+
+    @property
+    def stopped_at_failure(self) -> bool:
+        return self.test.cut
+
+    @property
+    def reaches_failure(self) -> bool:
+        return self.test.reaches_failure
 
 
 @dataclass(frozen=True)
 class Result:
-    """A finished protocol run."""
+    """A finished protocol run: ``curve`` (one row per state), ``summary`` (one row per scene), ``events``."""
 
     protocol: Protocol
     solver_name: str
     runs: tuple[SceneRun, ...]
     curve: pd.DataFrame
     summary: pd.DataFrame
+    events: pd.DataFrame
     notes: tuple[str, ...]
     wall_time: float
 
@@ -81,8 +104,11 @@ def choose_solver(protocol: Protocol) -> Solver:
     name = protocol.solver
     if name == "auto":
         name = "analytic" if protocol.reduced_volume is None else "discrete"
+    options = dict(protocol.solver_options)
+    if name == "discrete":
+        options.setdefault("branch", protocol.branch)
     try:
-        return get_solver(name, **protocol.solver_options)
+        return get_solver(name, **options)
     except (TypeError, ValueError) as exc:
         raise InputError("solver_options", f"not accepted by the {name} solver: {exc}") from None
 
@@ -99,21 +125,27 @@ def run(protocol: Protocol, solver: Solver | None = None) -> Result:
     """
     started = time.perf_counter()
     solver = solver or choose_solver(protocol)
-    runs, frames, notes = [], [], []
+    runs, frames, event_frames, notes = [], [], [], []
     for scene in protocol.scenes():
         try:
-            scene_run = _run_scene(protocol, solver, scene)
+            test = solver.load_test(scene, protocol.load, shapes=protocol.output.shapes)
         except SolverError as exc:
             raise SolverError(f"omega = {scene.adhesion:g}: {exc}", residual=exc.residual, state=exc.state) from None
+        summary = measure.summarize(scene.lattice, scene.adhesion, test.reference, test.failure)
+        scene_run = SceneRun(scene, test, summary)
         runs.append(scene_run)
         frames.append(_curve_frame(protocol, scene_run))
-        if scene_run.stopped_at_failure:
-            s = scene_run.summary
+        event_frames.append(_event_frame(protocol, scene_run))
+        s = summary
+        if test.cut:
             notes.append(
                 f"omega = {s.omega:g}: the schedule runs past failure; the curve ends at the failure point "
                 f"(strain {s.failure_strain:.6g}, area strain {s.failure_area_strain:.6g}, R = {s.R0 * (1 + s.failure_strain):.6g})"
             )
+        if s.modulus_note:
+            notes.append(f"omega = {s.omega:g}: {s.modulus_note}")
     curve = pd.concat(frames, ignore_index=True)
+    events = pd.concat(event_frames, ignore_index=True) if event_frames else pd.DataFrame(columns=list(EVENT_COLUMNS))
     summary = summary_frame([r.summary for r in runs])
     if protocol.units is not None:  # SI columns beside the dimensionless ones
         from .units import unit_system
@@ -125,82 +157,39 @@ def run(protocol: Protocol, solver: Solver | None = None) -> Result:
         runs=tuple(runs),
         curve=curve,
         summary=summary,
+        events=events,
         notes=tuple(notes),
         wall_time=time.perf_counter() - started,
     )
 
 
+_TEXT_COLUMNS = ("lattice", "modulus_note")
+_INT_COLUMNS = ("reference_index",)
+
+
 def summary_frame(summaries) -> pd.DataFrame:
     """The summary table: one row per scene, nullable floats (empty where a quantity does not apply)."""
     frame = pd.DataFrame([s.row() for s in summaries], columns=list(measure.SUMMARY_COLUMNS))
-    for col in measure.SUMMARY_COLUMNS[1:]:
-        frame[col] = pd.array([None if v is None else float(v) for v in frame[col]], dtype="Float64")
+    for col in measure.SUMMARY_COLUMNS:
+        if col in _TEXT_COLUMNS:
+            continue
+        if col in _INT_COLUMNS:
+            frame[col] = pd.array([None if v is None else int(v) for v in frame[col]], dtype="Int64")
+        else:
+            frame[col] = pd.array([None if v is None else float(v) for v in frame[col]], dtype="Float64")
     return frame
 
 
-def summary_over_adhesion(solver: Solver, lattice, adhesions) -> pd.DataFrame:
-    """Summary rows over a range of omega (for the paper's Fig. 4/5 panels and failure boundaries)."""
+def summary_over_adhesion(solver: AnalyticSolver, lattice, adhesions) -> pd.DataFrame:
+    """The analytic cell's summary over a range of omega (the paper's Fig. 4/5 panels, failure boundaries).
+
+    The moduli are those of the symmetric cell (no stability verdict on these dense lines).
+    """
     rows = []
     for w in adhesions:
         scene = Scene(lattice, float(w))
-        rows.append(measure.summarize(scene.lattice, w, solver.equilibrium(scene), solver.failure(scene)))
+        rows.append(measure.summarize(scene.lattice, w, solver.symmetric_reference(scene), solver.failure(scene)))
     return summary_frame(rows)
-
-
-def _run_scene(protocol: Protocol, solver: Solver, scene: Scene) -> SceneRun:
-    equilibrium = solver.equilibrium(scene)
-    failure = solver.failure(scene)
-    r0 = float(equilibrium.spacing[0])
-    r_fail = float(failure.spacing[0])
-    r_min = solver.compressed_limit(scene)
-    schedule = protocol.load
-    spacings, cut = schedule.spacings(r0, r_fail)
-    w = f"at omega = {scene.adhesion:g}"
-    if spacings[0] <= r_min:
-        limit = schedule.from_spacing(r_min, r0)
-        raise InputError(
-            "load.start",
-            f"{schedule.start!r} is at or beyond the compressed limit {w} ({schedule.measure} {limit:.6g}, "
-            f"R = {r_min:.6g}, below which no admissible state exists); load.start must lie above it",
-        )
-    if schedule.points == 1 and cut:
-        limit = schedule.from_spacing(r_fail, r0)
-        raise InputError(
-            "load.start",
-            f"{schedule.start!r} is past failure {w}: the contacts open at {schedule.measure} {limit:.6g}; "
-            "choose a load at or below it, or 'failure'",
-        )
-    ends_at_failure = bool(np.isclose(spacings[-1], r_fail, rtol=1e-14, atol=0.0))
-    if ends_at_failure:  # the last point is the failure state itself, B = 0 exactly
-        head = [solver.relax(scene, spacings[:-1])] if len(spacings) > 1 else []
-        states = CellStates.concat([*head, failure])
-    else:
-        states = solver.relax(scene, spacings)
-    summary = measure.summarize(scene.lattice, scene.adhesion, equilibrium, failure)
-    shapes = _pick_shapes(solver, scene, spacings, r0, r_fail, ends_at_failure, protocol.output.shapes)
-    return SceneRun(scene, states, summary, cut, ends_at_failure, shapes)
-
-
-def _pick_shapes(solver, scene, spacings, r0, r_fail, reaches_failure, count) -> tuple[Shape, ...]:
-    measure_name = "strain" if scene.lattice.name == "chain" else "area strain"
-    if count == 0:
-        return ()
-    chosen = np.unique(np.round(np.linspace(0, len(spacings) - 1, count)).astype(int))
-    picks = [float(spacings[i]) for i in chosen]
-    if spacings[0] < r0 < spacings[-1] and count >= 3:  # always show the unloaded cell
-        nearest = int(np.argmin([abs(p - r0) for p in picks[1:-1]])) + 1
-        picks[nearest] = r0
-    out = []
-    for r in picks:
-        if abs(r - r0) < 1e-12:
-            label = "equilibrium"
-        elif reaches_failure and abs(r - r_fail) < 1e-12:
-            label = "failure"
-        else:
-            value = measure.strain(r, r0) if scene.lattice.name == "chain" else measure.area_strain(r, r0)
-            label = f"{measure_name} {float(value):+.3f}"
-        out.append(Shape(label, r, solver.outline(scene, r)))
-    return tuple(out)
 
 
 def _curve_frame(protocol: Protocol, scene_run: SceneRun) -> pd.DataFrame:
@@ -211,6 +200,10 @@ def _curve_frame(protocol: Protocol, scene_run: SceneRun) -> pd.DataFrame:
     eigen = _optional(st.min_eigenvalue, n)
     # at B = 0 the contact piece has zero length and the constrained Hessian is degenerate: no stability verdict
     eigen[at_failure] = pd.NA
+    if st.index is None:
+        index = pd.array([pd.NA] * n, dtype="Int64")
+    else:
+        index = pd.array([None if (i < 0 or f) else int(i) for i, f in zip(st.index, at_failure)], dtype="Int64")
     frame = pd.DataFrame(
         {
             "lattice": [protocol.lattice.name] * n,
@@ -228,11 +221,40 @@ def _curve_frame(protocol: Protocol, scene_run: SceneRun) -> pd.DataFrame:
             "line_tension": st.line_tension,
             "pressure_difference": st.pressure_difference,
             "min_eigenvalue": eigen,
-            "stable": pd.array([None if pd.isna(e) else bool(e > 0) for e in eigen], dtype="boolean"),
+            "index": index,
+            "stable": pd.array([None if pd.isna(i) else bool(i == 0) for i in index], dtype="boolean"),
             "failure_point": at_failure,
         },
         columns=list(CURVE_COLUMNS),
     )
+    return frame
+
+
+def _event_frame(protocol: Protocol, scene_run: SceneRun) -> pd.DataFrame:
+    r0 = scene_run.summary.R0
+    rows = [
+        {
+            "lattice": protocol.lattice.name,
+            "omega": scene_run.scene.adhesion,
+            "kind": e.kind,
+            "action": e.action,
+            "R": e.spacing,
+            "strain": float(measure.strain(e.spacing, r0)),
+            "area_strain": float(measure.area_strain(e.spacing, r0)),
+            "energy_before": e.energy_before,
+            "energy_after": e.energy_after,
+            "index_before": e.index_before,
+            "index_after": e.index_after,
+            "crossing": e.crossing,
+            "description": e.description,
+        }
+        for e in scene_run.test.events
+    ]
+    frame = pd.DataFrame(rows, columns=list(EVENT_COLUMNS))
+    for col in ("energy_after",):
+        frame[col] = pd.array([None if v is None else float(v) for v in frame[col]], dtype="Float64")
+    for col in ("index_before", "index_after"):
+        frame[col] = pd.array([None if (v is None or v < 0) else int(v) for v in frame[col]], dtype="Int64")
     return frame
 
 

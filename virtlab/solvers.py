@@ -107,10 +107,13 @@ class Reference:
     """The unloaded (force-free) state and the response about it.
 
     ``stiffness`` and ``height_slope`` are d^2E/dR^2 and dH/dR on the branch through the state; they are
-    moduli only if ``modulus_defined``: the state is stable and the branch is smooth over
-    ``linear_range`` (spacings between the nearest transitions or edges), wider than the strain tolerance.
-    Otherwise ``stiffness_compression`` / ``stiffness_tension`` are one-sided secant stiffnesses over that
-    strain (None where the side is not admissible) and ``note`` says why.
+    moduli only if ``modulus_defined``: the state is stable and the followed path is smooth over
+    ``linear_range`` (spacings between the nearest kinks of E(R) -- a switch or jump between branches, a
+    fold -- or the edges of the admissible loads) by more than :data:`STRAIN_TOLERANCE` on both sides.
+    ``stable_range`` is where the followed branch is stable around the state (narrower than the linear
+    range when the branch is kept through a loss of stability, ``branch: symmetric``).  Without a modulus,
+    ``stiffness_compression`` / ``stiffness_tension`` are one-sided secant stiffnesses over that strain
+    (None where the side is not admissible) and ``note`` says why.
     """
 
     spacing: float
@@ -120,6 +123,7 @@ class Reference:
     height_slope: float
     index: int | None
     linear_range: tuple[float, float]
+    stable_range: tuple[float, float]
     modulus_defined: bool
     stiffness_compression: float | None = None
     stiffness_tension: float | None = None
@@ -180,6 +184,9 @@ class Solver(Protocol):
 
     def compressed_limit(self, scene: Scene) -> float:
         """The spacing approached under compression, where the model ends (exclusive)."""
+
+    def reference(self, scene: Scene) -> Reference:
+        """The unloaded state and the response about it (moduli where defined)."""
 
 
 STRAIN_TOLERANCE = 1e-3  # a modulus needs the branch smooth over at least this strain on both sides
@@ -256,6 +263,18 @@ class AnalyticSolver:
         st = analytic.states_at_spacing(scene.lattice, scene.adhesion, spacing)
         return analytic.outline(scene.lattice, scene.adhesion, float(st.shape_parameter[0]))
 
+    def reference(self, scene: Scene) -> Reference:
+        """The analytic cell's unloaded state (its stability is decided by :meth:`load_test` only)."""
+        return self.symmetric_reference(scene)
+
+    def symmetric_reference(self, scene: Scene) -> Reference:
+        """The analytic cell's unloaded state as a reference, without a stability verdict (dense omega lines)."""
+        self._check(scene)
+        eq = self.equilibrium(scene)
+        r_min, r_fail = self.compressed_limit(scene), float(self.failure(scene).spacing[0])
+        return Reference(float(eq.spacing[0]), float(eq.energy[0]), float(eq.height[0]), float(eq.stiffness[0]),
+                         float(eq.height_slope[0]), None, (r_min, r_fail), (r_min, r_fail), True)
+
     def load_test(self, scene: Scene, schedule: "LoadSchedule", shapes: int = 0) -> LoadTest:
         self._check(scene)
         eq, fail = self.equilibrium(scene), self.failure(scene)
@@ -266,7 +285,7 @@ class AnalyticSolver:
         reaches = bool(np.isclose(spacings[-1], r_fail, rtol=1e-14, atol=0.0))
         head = [self.relax(scene, spacings[:-1])] if (reaches and len(spacings) > 1) else []
         states = CellStates.concat([*head, fail]) if reaches else self.relax(scene, spacings)
-        index, ranges, note = None, (r_min, r_fail), "not decided (the analytic cell has no symmetry-breaking modes)"
+        index, stable_range, note = None, (r_min, r_fail), "not decided (the analytic cell has no symmetry-breaking modes)"
         if self.stability:
             from .discrete import symmetric_cell_stability
 
@@ -274,14 +293,15 @@ class AnalyticSolver:
             index = np.array([_index_in(intervals, r) for r in states.spacing])
             if reaches:
                 index[-1] = -1  # at B = 0 the constrained Hessian is degenerate: no verdict
-            ranges = _stable_range_around(intervals, r0, r_min, r_fail)
+            stable_range = _stable_range_around(intervals, r0, r_min, r_fail)
             note = (f"the index of the symmetric cell (unstable directions of the constrained Hessian, counted in full) "
                     f"from the full-cell discrete solver at {self.stability_nodes} nodes per piece")
             states = _with_index(states, index)
         idx0 = None if index is None else _index_in(intervals, r0)
-        defined = idx0 in (None, 0) and min(r0 - ranges[0], ranges[1] - r0) >= STRAIN_TOLERANCE * r0
+        # the analytic branch is smooth from the compressed limit to failure: a modulus where R0 is stable
+        defined = idx0 in (None, 0)
         ref = Reference(r0, float(eq.energy[0]), float(eq.height[0]), float(eq.stiffness[0]), float(eq.height_slope[0]), idx0,
-                        ranges, defined, note="" if defined else "the symmetric cell is not stable on both sides of R0 within the strain tolerance")
+                        (r_min, r_fail), stable_range, defined, note="" if defined else "the symmetric cell is unstable at R0")
         picked = []
         for r, label, row in pick_shapes(spacings, r0, r_fail, reaches, shapes, scene.lattice.name):
             stable = None if index is None or row is None else bool(index[row] == 0) if index[row] >= 0 else None

@@ -435,8 +435,13 @@ class DiscreteSolver:
         cells = ref.problem.cell_count
         r0 = ref.parameters.spacing
         height, slope = _height(ref)
-        lo = max([t.parameter for t in transitions if t.parameter < r0] + [low_end])
-        hi = min([t.parameter for t in transitions if t.parameter > r0] + [r_fail])
+        # kinks of E(R) on the followed path: every switch, jump or fold; on a kept (symmetric) branch only folds
+        kinks = [t.parameter for t in transitions if t.action != "followed" or t.kind == "fold"]
+        lo = max([r for r in kinks if r < r0] + [low_end])
+        hi = min([r for r in kinks if r > r0] + [r_fail])
+        changes = [t.parameter for t in transitions]
+        stable_lo = max([r for r in changes if r < r0] + [low_end])
+        stable_hi = min([r for r in changes if r > r0] + [r_fail])
         defined = ref.index == 0 and (r0 - lo) >= STRAIN_TOLERANCE * r0 and (hi - r0) >= STRAIN_TOLERANCE * r0
         k_minus = k_plus = None
         note = ""
@@ -456,14 +461,14 @@ class DiscreteSolver:
             if ref.index != 0:
                 reasons.append(f"the force-free state is unstable (index {ref.index})")
             if (r0 - lo) < STRAIN_TOLERANCE * r0:
-                kind = "the feasibility edge" if lo == low_end else "a transition"
+                kind = "the edge of the admissible spacings" if lo == low_end else "a kink (a transition between branches)"
                 reasons.append(f"{kind} lies {(r0 - lo) / r0:.2e} below R0 in strain")
             if (hi - r0) < STRAIN_TOLERANCE * r0:
-                reasons.append(f"a transition lies {(hi - r0) / r0:.2e} above R0 in strain")
+                reasons.append(("pull-off" if hi == r_fail else "a kink (a transition between branches)") + f" lies {(hi - r0) / r0:.2e} above R0 in strain")
             note = ("no two-sided modulus: " + "; ".join(reasons) + f" (tolerance {STRAIN_TOLERANCE:g}); the one-sided stiffnesses are "
                     f"secants over a strain of {STRAIN_TOLERANCE:g}" + ("" if k_minus is not None else ", none in compression (the edge is closer)"))
-        return Reference(r0, ref.energy / cells, height, ref.stiffness("spacing") / cells, slope, ref.index, (lo, hi), defined,
-                         k_minus, k_plus, note)
+        return Reference(r0, ref.energy / cells, height, ref.stiffness("spacing") / cells, slope, ref.index, (lo, hi),
+                         (stable_lo, stable_hi) if ref.index == 0 else (r0, r0), defined, k_minus, k_plus, note)
 
     # -- the load test ----------------------------------------------------------------------------
     @one_thread
@@ -559,6 +564,9 @@ class DiscreteSolver:
     def equilibrium(self, scene: Scene) -> CellStates:
         sc = self._scenario(scene)
         return _table([_row(sc.reference, self.stability)])
+
+    def reference(self, scene: Scene) -> Reference:
+        return self._scenario(scene).reference_info
 
     def equilibrium_state(self, scene: Scene) -> State:
         return self._scenario(scene).reference

@@ -94,6 +94,7 @@ class Protocol:
     load: LoadSchedule
     solver: SolverName = "auto"
     reduced_volume: float | None = None
+    branch: str = "stable"
     solver_options: dict[str, Any] = field(default_factory=dict)
     output: OutputOptions = OutputOptions()
     description: str = ""
@@ -118,6 +119,7 @@ class Protocol:
             "reduced_volume": self.reduced_volume,
             "load": asdict(self.load),
             "solver": self.solver,
+            "branch": self.branch,
             "solver_options": dict(self.solver_options),
             "output": asdict(self.output),
         }
@@ -144,6 +146,7 @@ class Protocol:
             reduced_volume=clean["reduced_volume"],
             load=LoadSchedule(**clean["load"]),
             solver=clean["solver"],
+            branch=clean["branch"],
             solver_options=clean["solver_options"],
             output=OutputOptions(**clean["output"]),
             units=clean["units"],

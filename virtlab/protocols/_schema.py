@@ -14,6 +14,7 @@ A protocol file is YAML with these keys (all errors name the key and what is all
       stop: failure                    # a number or 'failure'; with points: 1 only start is used
       points: 200
     solver: analytic                   # analytic | discrete | auto
+    branch: stable                     # stable (what a real sample does) | symmetric (keep the symmetric branch)
     solver_options: {}                 # passed to the solver (e.g. nodes_per_piece)
     output:
       curve: true                      # curve.csv
@@ -42,7 +43,8 @@ ALLOWED_LATTICES = {
 }
 DEFAULT_LATTICE = {"uniaxial_pull": "chain", "biaxial_pressure": "square", "hexagonal_compression": "hexagonal"}
 
-_TOP_KEYS = {"name", "description", "protocol", "lattice", "omega", "reduced_volume", "load", "solver", "solver_options", "output", "units"}
+_TOP_KEYS = {"name", "description", "protocol", "lattice", "omega", "reduced_volume", "load", "solver", "branch", "solver_options", "output", "units"}
+BRANCHES = ("stable", "symmetric")
 _LOAD_KEYS = {"measure", "start", "stop", "points"}
 _OUTPUT_KEYS = {"curve", "summary", "report", "figures", "shapes"}
 _OUTPUT_DEFAULTS = {"curve": True, "summary": True, "report": True, "figures": True, "shapes": 4}
@@ -200,6 +202,11 @@ def validate(data: dict[str, Any]) -> dict[str, Any]:
     if solver == "analytic" and volume is not None:
         raise InputError("solver", "the analytic cell has no area constraint; use discrete or auto with reduced_volume")
     out["solver"] = solver
+    branch = data.get("branch", "stable")
+    if branch not in BRANCHES:
+        raise InputError("branch", f"got {branch!r}; allowed: stable (follow what a real sample does: switch or jump where a "
+                         "state stops being a minimum) or symmetric (keep the symmetric branch and mark its unstable states)")
+    out["branch"] = branch
     options = data.get("solver_options", {}) or {}
     if not isinstance(options, dict):
         raise InputError("solver_options", "must be a mapping of option names to values")

@@ -33,7 +33,12 @@ def _curves(ax, result: Result, boundary: pd.DataFrame | None) -> None:
     colours = plt.cm.viridis(np.linspace(0.0, 0.9, len(result.protocol.omega)))
     for colour, (omega, rows) in zip(colours, result.curve.groupby("omega", sort=False)):
         y = rows[ycol].to_numpy(dtype=float)
-        ax.plot(rows[xcol], y, color=colour, lw=1.4, label=f"ω = {omega:g}")
+        x = rows[xcol].to_numpy(dtype=float)
+        unstable = (rows["stable"] == False).fillna(False).to_numpy(dtype=bool)  # noqa: E712  (nullable booleans)
+        ax.plot(x, np.where(unstable, np.nan, y), color=colour, lw=1.4, label=f"ω = {omega:g}")
+        if unstable.any():  # unstable states dashed (bridging one point into the stable neighbours)
+            near = unstable | np.r_[unstable[1:], False] | np.r_[False, unstable[:-1]]
+            ax.plot(x, np.where(near, y, np.nan), color=colour, lw=1.0, ls="--")
         end = rows[rows["failure_point"]]
         if len(end):
             ax.plot(end[xcol], end[ycol].to_numpy(dtype=float), "x", color=colour, ms=7, mew=2)

@@ -127,6 +127,18 @@ def _volume_comparison(result: Result) -> str:
     return "\n".join(lines) + "\n\n" + " ".join(notes)
 
 
+def _stability_text(result: Result) -> str:
+    how = {r.test.stability for r in result.runs}
+    branch = {r.test.branch for r in result.runs}
+    text = "Stability: " + "; ".join(sorted(how)) + "."
+    if "stable" in branch:
+        text += (" The load follows what a real sample does: where the followed state stops being a minimum it switches "
+                 "onto the stable branch (or jumps), so every state on the curve is stable.")
+    else:
+        text += " The symmetric branch is followed through its losses of stability: unstable states are drawn dashed."
+    return text
+
+
 def render(result: Result, figures: dict[str, str], dense_note: str | None, other: pd.DataFrame | None = None) -> str:
     p = result.protocol
     response = "force per cell F = dE/dR (Eq. 35)" if p.response == "force" else "pressure P (Eqs. 40-41)"
@@ -150,7 +162,9 @@ def render(result: Result, figures: dict[str, str], dense_note: str | None, othe
         "One row per omega (`summary.csv`); stiffness = d^2E/dR^2 at R0 (Eq. 32), Young's modulus Y = K R0/H0 (Eq. 33), "
         "Poisson ratio -dH/dR (Eq. 34), bulk modulus K_A (Eqs. 39, 43), failure where the contact length B reaches 0.",
         "",
-        _table(result.summary),
+        _table(result.summary.drop(columns=["modulus_note"])),
+        "",
+        _stability_text(result),
         "",
     ]
     if p.units is not None:
@@ -158,7 +172,17 @@ def render(result: Result, figures: dict[str, str], dense_note: str | None, othe
 
         parts += ["## Physical units", "", unit_system(p.units).describe(), ""]
     if result.notes:
-        parts += ["### Where the curves end", ""] + [f"- {note}" for note in result.notes] + [""]
+        parts += ["### Notes on the curves and moduli", ""] + [f"- {note}" for note in result.notes] + [""]
+    if len(result.events):
+        cols = ["omega", "kind", "action", "R", "strain" if p.response == "force" else "area_strain", "energy_before", "energy_after",
+                "index_before", "index_after", "crossing"]
+        parts += ["## Transitions along the load", "",
+                  "Each special point met along the load (`events.csv`): where the followed state stops being a minimum "
+                  "(bifurcation: the index rises; fold: the branch turns back) and what the state did (switched continuously "
+                  "onto the stable branch, or jumped), and the pull-off. Energies per cell; the index counts unstable directions.",
+                  "", _table(result.events[cols]), ""]
+        parts += [f"- {kind} / {action}: {desc}" for (kind, action), desc in
+                  result.events.groupby(["kind", "action"], sort=False)["description"].first().items()] + [""]
     parts += ["## The paper's values beside virtlab's", "", _paper_comparison(result, other), ""]
     if figures:
         parts += ["## Figures", ""]
@@ -171,6 +195,7 @@ def render(result: Result, figures: dict[str, str], dense_note: str | None, othe
         "",
         "- `curve.csv`: one row per relaxation (lattice, omega, R, strain, area_strain, energy, force, pressure, ...)",
         "- `summary.csv`: one row per omega",
+        "- `events.csv`: the transitions met along the load (kind, action, R, energy and index before and after)",
         "- `shapes.csv`: the drawn cell outlines as coordinates (omega, label, R, x, y)",
         "- `protocol.yaml`: the protocol as run (after `--set` overrides)",
         "",

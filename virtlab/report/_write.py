@@ -92,6 +92,7 @@ def write_report(result: Result, out_dir: Path | str) -> Path:
             result.curve.to_csv(tmp / "curve.csv", index=False)
         if opts.summary:
             result.summary.to_csv(tmp / "summary.csv", index=False)
+            result.events.to_csv(tmp / "events.csv", index=False)
         if opts.shapes:
             _shapes_table(result).to_csv(tmp / "shapes.csv", index=False)
         figures: dict[str, str] = {}

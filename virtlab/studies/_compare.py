@@ -213,7 +213,7 @@ class _Model:
         """The dimensionless model value of each observation (curve points past failure: the failure state)."""
         scene = Scene(self.protocol.lattice, float(omega), self.protocol.reduced_volume)
         equilibrium, failure = self.solver.equilibrium(scene), self.solver.failure(scene)
-        summary = measure.summarize(scene.lattice, omega, equilibrium, failure)
+        summary = measure.summarize(scene.lattice, omega, self.solver.reference(scene), failure)
         r0, r_fail = float(equilibrium.spacing[0]), float(failure.spacing[0])
         out = np.empty(len(observations))
         curve_index = [i for i, o in enumerate(observations) if o.strain is not None]
