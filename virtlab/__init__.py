@@ -18,8 +18,21 @@ __version__ = "0.1.0"
 
 from .errors import InputError, SolverError  # noqa: E402
 from .protocols import Protocol, load_protocol  # noqa: E402
-from .run import Result, run  # noqa: E402
+from .run import Result  # noqa: E402
 from .scene import Scene  # noqa: E402
+
+
+def run(protocol, solver=None):
+    """Run a protocol (a load test, :func:`virtlab.run.run`) or a phase study (:func:`virtlab.phases.run_phase_study`)."""
+    from .protocols import PhaseStudy
+
+    if isinstance(protocol, PhaseStudy):
+        from .phases import run_phase_study
+
+        return run_phase_study(protocol)
+    from .run import run as run_protocol
+
+    return run_protocol(protocol, solver)
 
 
 def write_report(result, out_dir):

@@ -35,8 +35,8 @@ def _spacings(lattice: str) -> np.ndarray:
     return np.linspace(r0 - 0.3 * (r0 - r_min), r0 + 0.9 * (r_fail - r0), POINTS)
 
 
-def measure(lattices=("chain", "square", "hexagonal"), resolutions=RESOLUTIONS, domains=("full", "reduced")) -> pd.DataFrame:
-    """The speed-versus-error table (no files); ``domains``: the whole cell and/or the basic unit."""
+def measure(lattices=("chain", "square", "hexagonal"), resolutions=RESOLUTIONS, domains=("full",)) -> pd.DataFrame:
+    """The speed-versus-error table (no files); the whole cell, on the symmetric branch (the analytic cell's)."""
     rows = []
     for lattice, domain in ((lat, dom) for lat in lattices for dom in domains):
         spacings = _spacings(lattice)
@@ -46,7 +46,7 @@ def measure(lattices=("chain", "square", "hexagonal"), resolutions=RESOLUTIONS, 
             ref = analytic.states_at_spacing(lattice, OMEGA, spacings)
         analytic_time = (time.perf_counter() - start) / (20 * POINTS)
         for nodes in resolutions:
-            solver = DiscreteSolver(nodes, tolerance=1e-11, stability=False, symmetry=domain)
+            solver = DiscreteSolver(nodes, tolerance=1e-11, stability=False, branch="symmetric")
             start = time.perf_counter()
             got = solver.relax(scene, spacings)
             first = time.perf_counter() - start
@@ -86,7 +86,7 @@ def _markdown(table: pd.DataFrame) -> str:
 
 
 def write_speed_vs_error(
-    out_dir: pathlib.Path, lattices=("chain", "square", "hexagonal"), *, resolutions=RESOLUTIONS, domains=("full", "reduced")
+    out_dir: pathlib.Path, lattices=("chain", "square", "hexagonal"), *, resolutions=RESOLUTIONS, domains=("full",)
 ) -> pd.DataFrame:
     """Measure, then write ``table.csv``, ``speed_vs_error.png`` and ``README.md`` into ``out_dir``."""
     import matplotlib
@@ -129,8 +129,8 @@ def write_speed_vs_error(
         f"{POINTS}-point curves at omega = {OMEGA:g}, dp = 0, from 30 % of the way to the compressed limit "
         "to 90 % of the way to failure; errors are maxima over the curve against the exact analytic cell "
         "(energy relative to max(|E|, 1), force absolute, stiffness relative).  Times are per state of a "
-        "warm-started sequence, on one BLAS thread.  Domain: the whole cell (full) or the basic unit of "
-        "paper Fig. 3 (reduced, 1/2n of the cell; symmetric states only).  The analytic cell takes "
+        "warm-started sequence, on one BLAS thread; the whole cell, on the symmetric branch (the one the "
+        "analytic cell describes, followed through its losses of stability).  The analytic cell takes "
         f"{1e3 * float(table['analytic_seconds_per_state'].mean()):.3f} ms per state.\n\n"
         + _markdown(table)
         + "\n![speed vs error](speed_vs_error.png)\n"

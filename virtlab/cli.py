@@ -48,13 +48,22 @@ def _run(args) -> int:
 
     from .report._write import check_output_folder
 
+    from .protocols import PhaseStudy
+
     started = time.perf_counter()
     protocol = load_protocol(args.protocol, args.overrides)
     out = check_output_folder(args.out or Path("reports") / protocol.name)  # before any work
     result = run(protocol)
     write_report(result, out)
     if not args.quiet:
-        print(result.summary.to_string(index=False, float_format=lambda v: f"{v:.8g}"))
+        if isinstance(protocol, PhaseStudy):
+            for name, frame in result.tables.items():
+                print(f"{name}: {len(frame)} rows")
+            for failure in result.failures:
+                print(f"note: not found: {failure}")
+            print(f"wrote {out}/ (phase study {protocol.kind}, {time.perf_counter() - started:.2f} s)")
+            return 0
+        print(result.summary.drop(columns=["modulus_note"]).to_string(index=False, float_format=lambda v: f"{v:.8g}"))
         for note in result.notes:
             print(f"note: {note}")
         print(f"wrote {out}/ ({result.solver_name} solver, {time.perf_counter() - started:.2f} s)")
@@ -66,7 +75,12 @@ def _validate(args) -> int:
 
     from .run import choose_solver
 
+    from .protocols import PhaseStudy
+
     protocol = load_protocol(args.protocol, args.overrides)
+    if isinstance(protocol, PhaseStudy):
+        print(f"{args.protocol}: valid {protocol.kind} phase study")
+        return 0
     choose_solver(protocol)  # solver options are checked by the solver itself
     if protocol.units is not None:
         from .units import unit_system

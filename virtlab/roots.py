@@ -1,7 +1,8 @@
-"""The one root-finder wrapper of virtlab: a vectorised, bracketed, safeguarded Newton iteration.
+"""The root finders of virtlab: a vectorised, bracketed, safeguarded Newton iteration, and a bracketed secant.
 
-Every equation the lab solves in one unknown (spacing -> shape parameter, the failure point,
-the equilibrium of a discrete branch) goes through :func:`bracketed_newton`.
+Every equation the lab solves in one unknown with a derivative at hand (spacing -> shape parameter, the
+failure point, a force-free spacing) goes through :func:`bracketed_newton`; one without (an energy
+difference of two computed states, a gap) through :func:`bracketed_secant`.
 """
 
 from __future__ import annotations
@@ -61,3 +62,33 @@ def bracketed_newton(
             return u
     g, _ = residual(u)
     raise SolverError(f"{what}: no convergence in {max_iter} iterations", residual=float(np.max(np.abs(g))))
+
+
+def bracketed_secant(f: Callable[[float], float], lower: float, upper: float, f_lower: float, f_upper: float, *,
+                     tol: float = 1e-7, max_iter: int = 30, what: str = "root") -> float:
+    """Root of a scalar ``f`` in ``[lower, upper]`` with ``f_lower f_upper < 0``, without derivatives.
+
+    The Illinois variant of the false position (superlinear, always bracketed): for functions that are
+    expensive and have no derivative at hand, e.g. an energy difference between two computed states.
+    """
+    lo, hi, f_lo, f_hi = float(lower), float(upper), float(f_lower), float(f_upper)
+    if f_lo * f_hi > 0:
+        raise SolverError(f"{what}: the bracket does not enclose a sign change")
+    side = 0
+    x = lo
+    for _ in range(max_iter):
+        x = hi - f_hi * (hi - lo) / (f_hi - f_lo)
+        fx = float(f(x))
+        if fx * f_hi > 0:
+            hi, f_hi = x, fx
+            if side == 1:
+                f_lo *= 0.5
+            side = 1
+        else:
+            lo, f_lo = x, fx
+            if side == -1:
+                f_hi *= 0.5
+            side = -1
+        if abs(hi - lo) < tol or fx == 0:
+            return x
+    return x

@@ -52,7 +52,9 @@ EVENT_COLUMNS = (
     "strain",
     "area_strain",
     "energy_before",
+    "R_after",
     "energy_after",
+    "released",
     "index_before",
     "index_after",
     "crossing",
@@ -242,7 +244,9 @@ def _event_frame(protocol: Protocol, scene_run: SceneRun) -> pd.DataFrame:
             "strain": float(measure.strain(e.spacing, r0)),
             "area_strain": float(measure.area_strain(e.spacing, r0)),
             "energy_before": e.energy_before,
+            "R_after": e.spacing_after,
             "energy_after": e.energy_after,
+            "released": e.released,
             "index_before": e.index_before,
             "index_after": e.index_after,
             "crossing": e.crossing,
@@ -251,7 +255,7 @@ def _event_frame(protocol: Protocol, scene_run: SceneRun) -> pd.DataFrame:
         for e in scene_run.test.events
     ]
     frame = pd.DataFrame(rows, columns=list(EVENT_COLUMNS))
-    for col in ("energy_after",):
+    for col in ("R_after", "energy_after", "released"):
         frame[col] = pd.array([None if v is None else float(v) for v in frame[col]], dtype="Float64")
     for col in ("index_before", "index_after"):
         frame[col] = pd.array([None if (v is None or v < 0) else int(v) for v in frame[col]], dtype="Int64")

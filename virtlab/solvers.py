@@ -100,6 +100,8 @@ class LoadEvent:
     index_after: int
     crossing: int
     description: str
+    spacing_after: float | None = None
+    released: float | None = None
 
 
 @dataclass(frozen=True)

@@ -38,13 +38,24 @@ from ._continuation import (
     switch_branch,
 )
 from ._descent import descend
-from ._follow import Path, Transition, follow
-from ._geometry import centroid, centroids, contact_straightness, contact_tilts, distance_to_polyline, outline, winding_numbers
+from ._follow import Path, Transition, follow, stabilised
+from ._geometry import (
+    centroid,
+    centroids,
+    contact_straightness,
+    contact_tilts,
+    distance_to_polyline,
+    lattice_vectors,
+    neighbour_gap,
+    outline,
+    overlap_depth,
+    winding_numbers,
+)
 from ._graph import Cluster, Piece, Traversal, doublet, glue, periodic_lattice
 from ._lattices import lattice_geometry, lattice_start, with_area
 from ._newton import initial_multipliers, newton
 from ._problem import PARAMETER_NAMES, Cells, Geometry, ParameterName, Parameters, Problem, State
-from ._solver import DiscreteSolver, choose_resolution, feasibility_limit, symmetric_cell_stability
+from ._solver import DiscreteSolver, choose_resolution, feasibility_limit, force_free_between, symmetric_cell_stability
 from ._stability import Spectrum, constrained_spectrum, energy_along, project_onto_constraints
 from ._system import Evaluation, Layout, System
 
@@ -55,7 +66,8 @@ __all__ = [
     "Geometry", "Layout", "PARAMETER_NAMES", "ParameterName", "Parameters", "Path", "Piece", "Problem", "Spectrum", "State",
     "Stop", "StopReason", "System", "Transition", "Traversal", "centroid", "centroids", "choose_resolution",
     "constrained_spectrum", "contact_straightness", "contact_tilts", "continuation", "critical_modes", "descend",
-    "distance_to_polyline", "doublet", "energy_along", "feasibility_limit", "follow", "glue", "initial_multipliers",
-    "lattice_geometry", "lattice_start", "newton", "outline", "periodic_lattice", "project_onto_constraints",
+    "distance_to_polyline", "doublet", "energy_along", "feasibility_limit", "follow", "force_free_between", "glue", "initial_multipliers", "stabilised",
+    "lattice_geometry", "lattice_start", "lattice_vectors", "neighbour_gap", "newton", "outline", "overlap_depth", "periodic_lattice",
+    "project_onto_constraints",
     "switch_branch", "symmetric_cell_stability", "with_area", "winding_numbers",
 ]

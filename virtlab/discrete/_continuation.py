@@ -51,6 +51,7 @@ class StopReason(enum.Enum):
     STEP_TOO_SMALL = "the step fell below its minimum"
     EVENT = "stopped at an event"
     FEASIBILITY_EDGE = "met the feasibility edge"
+    BEHIND = "the targets lie behind the start"
 
 
 @dataclass(frozen=True)
@@ -91,7 +92,7 @@ class Event:
     index_after: int
     crossing: int = 0  # eigenvalues crossing zero (bifurcation, fold)
     piece: int | None = None  # the vanishing piece
-    tangent: np.ndarray | None = field(default=None, repr=False)
+    tangent: np.ndarray | None = field(default=None, repr=False)  # for a bifurcation: the tangent the branch arrived with
 
     @property
     def energy(self) -> float:
@@ -104,6 +105,7 @@ class Branch:
     points: tuple[BranchPoint, ...]
     events: tuple[Event, ...]
     stop: Stop
+    stopped_at: Event | None = None  # the event that ended the branch (stop reason EVENT or FEASIBILITY_EDGE)
 
     def values(self) -> np.ndarray:
         return np.array([bp.parameter for bp in self.points])
@@ -125,7 +127,7 @@ class ContinuationOptions:
     """Settings of :func:`continuation` (immutable, as BifurcationKit's ``ContinuationPar``)."""
 
     step: float = 0.01  # first arclength step
-    max_step: float = 0.05
+    max_step: float = 0.25
     min_step: float = 1e-8
     max_points: int = 400
     tol: float = 1e-10  # corrector tolerance (max-norm of the KKT residual)
@@ -296,11 +298,13 @@ def continuation(problem: Problem, start: State, parameter: ParameterName, optio
     ds = opts.step
     distance_limit = opts.corrector_distance
 
-    def stop(reason: StopReason, message: str) -> Branch:
-        return Branch(parameter, tuple(points), tuple(events), Stop(reason, message, current.parameter))
+    def stop(reason: StopReason, message: str, event: Event | None = None) -> Branch:
+        return Branch(parameter, tuple(points), tuple(events), Stop(reason, message, current.parameter), event)
 
     if not targets and opts.targets:
-        return stop(StopReason.REACHED, f"reached {parameter} = {current.parameter:.10g}")
+        if points[0].target:
+            return stop(StopReason.REACHED, f"reached {parameter} = {current.parameter:.10g}")
+        return stop(StopReason.BEHIND, f"the targets lie behind the start ({parameter} = {current.parameter:.10g}) in the direction of travel")
     while len(points) < opts.max_points:
         y0 = walk.vector(current.state)
         t0 = current.tangent
@@ -315,42 +319,39 @@ def continuation(problem: Problem, start: State, parameter: ParameterName, optio
                 event = _vanishing(walk, current, points[-2] if len(points) > 1 else None, p_hit, float(to_zero[p_hit]))
                 events.append(event)
                 if event.kind in opts.stop_at:
-                    return stop(StopReason.EVENT, f"{event.kind.replace('_', ' ')} (piece {p_hit}) at {parameter} = {event.parameter:.10g}")
+                    return stop(StopReason.EVENT, f"{event.kind.replace('_', ' ')} (piece {p_hit}) at {parameter} = {event.parameter:.10g}", event)
                 break
             ds = max(min(ds, 0.7 * float(to_zero[p_hit])), opts.min_step)
         # the next target, if the step would pass it: land on it at fixed parameter
         landed = None
-        if targets:
-            s_target = (targets[0] - current.parameter) / t0[-1] if t0[-1] != 0 else math.inf
+        s_target = math.inf
+        if targets and t0[-1] != 0:
+            s_target = (targets[0] - current.parameter) / t0[-1]
+        try:
             if 0 <= s_target <= ds * 1.000001:
-                try:
-                    landed = walk.point(walk.land(current, targets[0]), t0, target=True)
-                except SolverError:
-                    ds = 0.5 * min(ds, s_target) if s_target > 0 else 0.5 * ds
-                    if ds < opts.min_step:
-                        return stop(StopReason.STEP_TOO_SMALL, f"could not land on {parameter} = {targets[0]:.10g}")
-                    continue
-        if landed is not None:
-            new = landed
-        else:
-            y_pred = y0 + ds * t0
-            try:
+                new = walk.point(walk.land(current, targets[0]), t0, target=True)
+                landed, new_s = new, s_target
+            else:
+                y_pred = y0 + ds * t0
                 state = walk.correct(current.state, y_pred, t0)
                 moved = float(np.max(np.abs(state.x - y_pred[: problem.n_x])))
                 if moved > distance_limit:
                     raise SolverError(f"the corrector moved {moved:.3g} from the predictor")
                 new = walk.point(state, t0)
-                if float(new.tangent @ (walk.weight * t0)) < 0.5:
-                    raise SolverError("the tangent turned by more than 60 degrees")
                 if targets and (targets[0] - current.parameter) * (targets[0] - new.parameter) < 0:
                     # the corrector overshot the next target: land on it from the current point instead
-                    landed = walk.point(walk.land(current, targets[0]), t0, target=True)
-                    new = landed
-            except SolverError as err:
-                ds *= 0.5
-                if ds < opts.min_step:
-                    return stop(StopReason.STEP_TOO_SMALL, f"step below {opts.min_step:g} at {parameter} = {current.parameter:.10g}: {err}")
-                continue
+                    new_s = (targets[0] - current.parameter) / t0[-1]
+                    new = walk.point(walk.land(current, targets[0]), t0, target=True)
+                    landed = new
+            # the same acceptance for both: no sharp turn of the tangent (another branch, or a branch point passed)
+            if float(new.tangent @ (walk.weight * t0)) < 0.5:
+                raise SolverError("the tangent turned by more than 60 degrees")
+        except SolverError as err:
+            ds = 0.5 * (min(ds, s_target) if 0 < s_target < math.inf else ds)
+            if ds < opts.min_step:
+                what = f"could not land on {parameter} = {targets[0]:.10g}" if targets and 0 <= s_target < math.inf else f"step below {opts.min_step:g}"
+                return stop(StopReason.STEP_TOO_SMALL, f"{what} at {parameter} = {current.parameter:.10g}: {err}")
+            continue
         # the feasibility edge (dp blowing up, or degenerate constraints)
         if _pressure_edge(new.state, opts) or (new.state.problem.area and new.state.constraint_margin() < 1e-9):
             ev = Event("feasibility_edge", new.parameter, new.state, current.index, new.index)
@@ -358,7 +359,7 @@ def continuation(problem: Problem, start: State, parameter: ParameterName, optio
             if "feasibility_edge" in opts.stop_at:
                 return stop(StopReason.FEASIBILITY_EDGE,
                             f"feasibility edge near {parameter} = {new.parameter:.10g}: |dp| = {np.max(np.abs(new.state.pressure_differences)):.3g}, "
-                            "the length and area constraints become degenerate")
+                            "the length and area constraints become degenerate", ev)
         # folds and bifurcations between current and new
         found = _located_events(walk, current, new)
         events.extend(found)
@@ -369,15 +370,16 @@ def continuation(problem: Problem, start: State, parameter: ParameterName, optio
         if stopping:
             current = new
             e = stopping[0]
-            return stop(StopReason.EVENT, f"{e.kind} at {parameter} = {e.parameter:.10g} (index {e.index_before} -> {e.index_after})")
+            return stop(StopReason.EVENT, f"{e.kind} at {parameter} = {e.parameter:.10g} (index {e.index_before} -> {e.index_after})", e)
         current = new
         if opts.targets and not targets:
             return stop(StopReason.REACHED, f"reached {parameter} = {current.parameter:.10g}")
         if not opts.bounds[0] <= current.parameter <= opts.bounds[1]:
             return stop(StopReason.BOUNDS, f"left [{opts.bounds[0]:g}, {opts.bounds[1]:g}] at {parameter} = {current.parameter:.10g}")
-        if landed is None:
-            growth = 2.0 if moved <= 0 else min(2.0, max(0.5, math.sqrt(0.25 * distance_limit / moved)))
-            ds = min(opts.max_step, growth * ds)
+        # the next step from the measured predictor error (it grows like ds^2)
+        moved = float(np.max(np.abs(new.state.x - (y0 + (new_s if landed is not None else ds) * t0)[: problem.n_x])))
+        growth = 2.0 if moved <= 0 else min(2.0, max(0.5, math.sqrt(0.25 * distance_limit / moved)))
+        ds = min(opts.max_step, growth * (ds if landed is None else max(ds, abs(new_s))))
     return stop(StopReason.MAX_POINTS, f"{opts.max_points} points, last at {parameter} = {current.parameter:.10g}")
 
 
@@ -418,23 +420,39 @@ def _vanishing(walk: _Walker, current: BranchPoint, previous: BranchPoint | None
 
 
 def _located_events(walk: _Walker, a: BranchPoint, b: BranchPoint) -> list[Event]:
-    """Folds (dp/ds changes sign) and bifurcations (index changes beyond the folds) between two points."""
+    """Folds and bifurcations between two points, from the sign of dp/ds and the change of the index.
+
+    * dp/ds changes sign and the index changes by one: a **fold** (limit point);
+    * dp/ds changes sign and the index does not change: the branch turns back at a **branch point** (a
+      pitchfork met from its bifurcated side, where the branch turns into its mirror image): a bifurcation
+      with one eigenvalue at zero;
+    * the index changes by more than a fold accounts for: a **bifurcation**, with the number crossing.
+    """
     out: list[Event] = []
-    fold = (a.dp_ds > 0) != (b.dp_ds > 0) and a.dp_ds != 0 and b.dp_ds != 0
-    if fold:
-        out.append(_locate_fold(walk, a, b))
-    if walk.options.detect_bifurcation and a.index >= 0 and b.index >= 0:
-        crossing = abs(b.index - a.index) - (1 if fold else 0)
+    turn = (a.dp_ds > 0) != (b.dp_ds > 0) and a.dp_ds != 0 and b.dp_ds != 0
+    known = walk.options.detect_bifurcation and a.index >= 0 and b.index >= 0
+    change = abs(b.index - a.index) if known else 1
+    if turn:
+        located = _locate_fold(walk, a, b)
+        if known and change == 0:
+            out.append(replace(located, kind="bifurcation", crossing=1, tangent=a.tangent))
+        else:
+            out.append(located)
+    if known:
+        crossing = change - (1 if turn else 0)
         if crossing > 0:
-            out.append(_locate_index_change(walk, a, b, fold))
+            out += _locate_index_change(walk, a, b, turn)
     return out
 
 
 def _secant_state(walk: _Walker, a: BranchPoint, b: BranchPoint, fraction: float) -> State:
-    """The state a fraction of the way from a to b along the branch (arclength constraint along a's tangent)."""
+    """The state a fraction of the way from a to b along the branch: corrected on the hyperplane normal to the
+    chord ``y_b - y_a`` through ``y_a + fraction (y_b - y_a)`` (the chord, not a's tangent, so that near a turn
+    or a branch point the hyperplanes cut the arc between a and b once and not another branch)."""
     ya, yb = walk.vector(a.state), walk.vector(b.state)
-    s_total = float((yb - ya) @ (walk.weight * a.tangent))
-    return walk.correct(a.state, ya + fraction * s_total * a.tangent, a.tangent)
+    chord = yb - ya
+    norm = math.sqrt(float(chord @ (walk.weight * chord)))
+    return walk.correct(a.state, ya + fraction * chord, chord / norm)
 
 
 def _locate_fold(walk: _Walker, a: BranchPoint, b: BranchPoint, iterations: int = 40) -> Event:
@@ -456,8 +474,12 @@ def _locate_fold(walk: _Walker, a: BranchPoint, b: BranchPoint, iterations: int 
     return Event("fold", best.parameter, best.state, a.index, b.index, 1, None, best.tangent)
 
 
-def _locate_index_change(walk: _Walker, a: BranchPoint, b: BranchPoint, fold: bool, iterations: int = 60) -> Event:
-    """Bisection on the index between a and b until the parameter bracket is below the event tolerance."""
+def _locate_index_change(walk: _Walker, a: BranchPoint, b: BranchPoint, fold: bool, iterations: int = 60) -> list[Event]:
+    """Bisection on the index between a and b until the parameter bracket is below the event tolerance.
+
+    A crossing located this way may be of several eigenvalues at once (a pair of a two-dimensional
+    representation); if the index just past it is not yet b's, the next crossing is located from there.
+    """
     lo, hi = 0.0, 1.0
     lo_pt, hi_pt = a, b
     for _ in range(iterations):
@@ -472,10 +494,14 @@ def _locate_index_change(walk: _Walker, a: BranchPoint, b: BranchPoint, fold: bo
             lo, lo_pt = mid, pt
         else:
             hi, hi_pt = mid, pt
-    crossing = abs(b.index - a.index) - (1 if fold else 0)
-    # reported: the state just past the crossing, at the bracket's midpoint parameter
+    crossing = abs(hi_pt.index - a.index) - (1 if fold and hi_pt is b else 0)
+    # reported: the state just past the crossing, at the bracket's midpoint parameter; the tangent is the one the
+    # branch arrived with (at a regular point before the event: next to a branch point the tangent is ill-determined)
     where = 0.5 * (lo_pt.parameter + hi_pt.parameter)
-    return Event("bifurcation", where, hi_pt.state, a.index, b.index, crossing, None, hi_pt.tangent)
+    out = [Event("bifurcation", where, hi_pt.state, a.index, hi_pt.index, crossing, None, a.tangent)] if crossing > 0 else []
+    if hi_pt is not b and hi_pt.index != b.index:
+        out += _locate_index_change(walk, hi_pt, b, fold, iterations)
+    return out
 
 
 # -- branch switching ---------------------------------------------------------------------------------
@@ -490,25 +516,53 @@ def critical_modes(event: Event, count: int | None = None) -> np.ndarray:
 
 
 @one_thread
-def switch_branch(problem: Problem, event: Event, parameter: ParameterName, mode: np.ndarray, *, eps: float = 1e-2,
-                  options: ContinuationOptions = ContinuationOptions()) -> BranchPoint:
-    """The first point of the branch that leaves a bifurcation along ``mode`` (a combination of critical modes).
+def switch_branch(problem: Problem, event: Event, parameter: ParameterName, mode: np.ndarray | None = None, *, eps: float = 1e-2,
+                  sign: float = 1.0, options: ContinuationOptions = ContinuationOptions()) -> BranchPoint:
+    """The first point of the other branch through a located simple branch point.
 
-    At a symmetry-breaking (pitchfork) bifurcation the new branch leaves with ``dp/ds = 0`` along the
-    critical mode, completed with its multipliers (``J^T phi_lambda = -H phi_x``); the point is corrected on
-    the hyperplane ``d . W (y - y_b) = eps`` through the bifurcation point.
+    At a branch point the kernel of ``[F_z F_p]`` is spanned by ``phi = (phi_x, phi_lambda, 0)`` -- ``phi_x`` the
+    critical mode of the constrained Hessian (``mode``, default the one with the eigenvalue nearest zero),
+    completed with its multipliers (``J^T phi_lambda = -H phi_x``) -- and ``q = (y, 1)`` with ``F_z y = -F_p``,
+    ``phi_x . y = 0`` (a bordered solve, regular at a simple branch point).  The other branch leaves along the
+    combination W-orthogonal to the tangent the event was reached with: the symmetry-breaking branch (``phi``)
+    when arriving on the symmetric one, the symmetric branch (``q``) when arriving on a bifurcated one.  The
+    point is corrected on the hyperplane ``d . W (y - y_b) = eps``; ``sign`` picks the side.  (An SVD of
+    ``[F_z F_p]`` would do in exact arithmetic, but near a feasibility edge the constraint Jacobian is nearly
+    rank deficient and a multiplier-only near-kernel vector is picked instead.)
     """
     walk = _Walker(problem, parameter, options)
     st = event.state
     ev = st.evaluation
     n = problem.n_x + problem.n_q
+    if mode is None:
+        mode = critical_modes(event, 1)[:, 0]
     phi_x = np.asarray(mode, dtype=float)
     jac = ev.constraint_jacobian
     jac = jac.toarray() if hasattr(jac, "toarray") else jac
     hess = ev.hessian
     phi_l, *_ = np.linalg.lstsq(jac.T, -hess @ phi_x, rcond=None)
-    d = np.concatenate([phi_x, phi_l, [0.0]])
-    d /= math.sqrt(float(d @ (walk.weight * d)))
+    phi = np.concatenate([phi_x, phi_l, [0.0]])
+    phi /= math.sqrt(float(phi @ (walk.weight * phi)))
     y_b = walk.vector(st)
+    kkt, f_p = walk.extended(st, y_b)
+    k = kkt.matrix()
+    k = k.toarray() if hasattr(k, "toarray") else k
+    size = k.shape[0]
+    border = np.concatenate([phi_x, np.zeros(size - n)])
+    bordered = np.zeros((size + 1, size + 1))
+    bordered[:size, :size] = k
+    bordered[:size, size] = border
+    bordered[size, :size] = border
+    sol = np.linalg.solve(bordered, np.concatenate([-f_p, [0.0]]))
+    q = np.concatenate([sol[:size], [1.0]])
+    t_in = event.tangent if event.tangent is not None else q
+    wt = walk.weight * t_in
+    d = -(q @ wt) * phi + (phi @ wt) * q
+    norm = math.sqrt(float(d @ (walk.weight * d)))
+    if norm < 1e-12:  # the incoming tangent is unknown or degenerate: leave along the critical mode
+        d = phi
+    else:
+        d /= norm
+    d = sign * d
     state = walk.correct(st, y_b + eps * d, d)
     return walk.point(state, d)

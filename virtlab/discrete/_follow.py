@@ -48,19 +48,16 @@ class Transition:
 
     kind: Literal["bifurcation", "fold", "contact_vanishes", "free_arc_vanishes", "feasibility_edge", "unstable_start"]
     action: Action
-    parameter: float
-    energy_before: float
-    energy_after: float | None
+    parameter: float  # where the event is located
+    energy_before: float  # at the event, on the followed branch
+    energy_after: float | None  # at ``parameter_after``, on the branch the path continues on
     index_before: int
     index_after: int
     crossing: int
     before: State
     after: State | None = None
-
-    @property
-    def released(self) -> float | None:
-        """Energy released by the transition (before minus after; ~0 for a continuous switch)."""
-        return None if self.energy_after is None else self.energy_before - self.energy_after
+    parameter_after: float | None = None  # the load just past the event where the path resumes
+    released: float | None = None  # old branch's energy minus the new one at ``parameter_after`` (None: no old branch there)
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,7 +93,8 @@ def follow(start: State, parameter: ParameterName, targets=(), *, branch: Branch
     state = start
     if branch == "stable" and state.index > 0:
         stable = stabilised(state)
-        transitions.append(Transition("unstable_start", "descended", p0, state.energy, stable.energy, state.index, 0, 0, state, stable))
+        transitions.append(Transition("unstable_start", "descended", p0, state.energy, stable.energy, state.index, 0, 0, state, stable, p0,
+                                      state.energy - stable.energy))
         state = stable
     remaining = list(targets)
     stop_events = _STOP_EVENTS if branch == "stable" else frozenset({"contact_vanishes", "free_arc_vanishes", "feasibility_edge"})
@@ -125,7 +123,7 @@ def follow(start: State, parameter: ParameterName, targets=(), *, branch: Branch
             return Path(parameter, tuple(points), tuple(transitions), br.stop)
         if br.stop.reason is not StopReason.EVENT and br.stop.reason is not StopReason.FEASIBILITY_EDGE:
             return Path(parameter, tuple(points), tuple(transitions), br.stop)
-        e = br.events[-1]
+        e = br.stopped_at
         if e.kind in ("contact_vanishes", "free_arc_vanishes", "feasibility_edge"):
             transitions.append(Transition(e.kind, "stopped", e.parameter, e.energy, None, e.index_before, e.index_after, e.crossing, e.state))
             return Path(parameter, tuple(points), tuple(transitions), br.stop)
@@ -153,8 +151,8 @@ def follow(start: State, parameter: ParameterName, targets=(), *, branch: Branch
         released = (old_energy - after.energy) if old_energy is not None else None
         continuous = moved < 0.05 and (released is None or abs(released) < 1e-6 * max(1.0, abs(e.energy)))
         action: Action = "switched" if continuous else "jumped"
-        energy_before = old_energy if old_energy is not None else e.energy
-        transitions.append(Transition(e.kind, action, e.parameter, energy_before, after.energy, e.index_before, e.index_after, e.crossing, e.state, after))
+        transitions.append(Transition(e.kind, action, e.parameter, e.energy, after.energy, e.index_before, e.index_after, e.crossing, e.state, after,
+                                      p_next, released))
         state = after
         if remaining and abs(p_next - remaining[0]) <= 1e-14 * max(1.0, abs(p_next)):
             points.append(BranchPoint(after, np.zeros(len(after.z) + 1), p_next, after.index, True))
@@ -224,10 +222,10 @@ def _stabilise(near: State, modes: list[np.ndarray], parameter: ParameterName, v
     reference = None  # the state that continues ``near``'s branch at the new load, stable or not
     try:
         continued = pr.solve(at.z, at.parameters, max_iter=12)
-        if float(np.max(np.abs(continued.x - near.x))) < 0.05:
-            reference = continued.energy
         if continued.index == 0:
-            candidates.append(continued)
+            candidates.append(continued)  # the branch ends here (or turns): Newton finds the stable one beyond
+        elif float(np.max(np.abs(continued.x - near.x))) < 0.05:
+            reference = continued.energy  # the followed branch goes on, unstable
     except SolverError:
         pass
     for m in modes:

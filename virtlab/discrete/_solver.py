@@ -37,7 +37,7 @@ from ._lattices import lattice_start, with_area
 from ._problem import State
 from ._threads import one_thread
 
-OPTIONS = ContinuationOptions(step=0.01, max_step=0.05, max_points=600, max_pressure=1e5)
+OPTIONS = ContinuationOptions(step=0.01, max_step=0.25, max_points=600, max_pressure=1e5)
 
 
 def feasibility_limit(scene: Scene) -> float:
@@ -192,7 +192,8 @@ def _event(tr: Transition, cells: int) -> LoadEvent:
     if tr.crossing > 1:
         what += f" ({tr.crossing} eigenvalues cross zero together)"
     return LoadEvent(tr.kind, tr.action, tr.parameter, tr.energy_before / cells, None if tr.energy_after is None else tr.energy_after / cells,
-                     tr.index_before, tr.index_after, tr.crossing, what)
+                     tr.index_before, tr.index_after, tr.crossing, what, tr.parameter_after,
+                     None if tr.released is None else tr.released / cells)
 
 
 @dataclass(frozen=True, eq=False)
@@ -389,25 +390,11 @@ class DiscreteSolver:
         return min(pool, key=lambda s: s.energy)
 
     def _root(self, lo: State, hi: State) -> State:
-        """F(R) = 0 between two states of opposite force.
-
-        First Newton on the KKT system with R an unknown (its equation is F = dE/dR = 0), from the bracket
-        end of smaller |F|: quadratic, and well-behaved next to the feasibility edge where the branch varies
-        like sqrt(R - R_edge).  Kept if R stays in the bracket and the state is on the same branch (its index
-        at fixed R is the bracket's); else a bracketed Newton on R (roots.bracketed_newton).
-        """
-        free = lo.problem.with_free(("spacing",))
-        for end in sorted((lo, hi), key=lambda s: abs(s.force("spacing"))):
-            try:
-                got = free.solve(free.convert(end).z, end.parameters, tol=self.tolerance, max_iter=30)
-            except SolverError:
-                continue
-            r = got.parameters.spacing
-            if lo.parameters.spacing <= r <= hi.parameters.spacing:
-                fixed = lo.problem.solve(lo.problem.convert(got).z, got.parameters, tol=self.tolerance)
-                if fixed.index == end.index or self.branch == "symmetric":
-                    return fixed
-        return self._bracketed_root(lo, hi)
+        """F(R) = 0 between two states of opposite force (:func:`force_free_between`, bracketed Newton as fallback)."""
+        try:
+            return force_free_between(lo, hi, tol=self.tolerance, same_branch=self.branch == "stable")
+        except SolverError:
+            return self._bracketed_root(lo, hi)
 
     def _bracketed_root(self, lo: State, hi: State) -> State:
         """F(R) = 0 between two states of opposite force: a bracketed Newton on R (roots.bracketed_newton)."""
@@ -599,6 +586,30 @@ def _centroid(pts: np.ndarray) -> np.ndarray:
     from ._geometry import centroid
 
     return centroid(pts)
+
+
+@one_thread
+def force_free_between(lo: State, hi: State, parameter: str = "spacing", *, tol: float = 1e-10, same_branch: bool = True) -> State:
+    """The state with ``dE/dp = 0`` between two states of opposite force on one branch.
+
+    Newton on the KKT system with ``p`` an unknown (its equation is ``dE/dp = 0``), from the end of smaller
+    |dE/dp|, then from the other: quadratic, and well-behaved next to a feasibility edge where the branch
+    varies like sqrt(p - p_edge).  Kept if ``p`` stays in the bracket and (``same_branch``) the index at fixed
+    ``p`` is the bracket end's.  Raises SolverError otherwise.
+    """
+    a, b = sorted((lo, hi), key=lambda s: s.parameters.value(parameter))
+    free = a.problem.with_free((parameter,))
+    for end in sorted((a, b), key=lambda s: abs(s.force(parameter))):
+        try:
+            got = free.solve(free.convert(end).z, end.parameters, tol=tol, max_iter=30)
+        except SolverError:
+            continue
+        p = got.parameters.value(parameter)
+        if a.parameters.value(parameter) <= p <= b.parameters.value(parameter):
+            fixed = a.problem.solve(a.problem.convert(got).z, got.parameters, tol=tol)
+            if fixed.index == end.index or not same_branch:
+                return fixed
+    raise SolverError(f"no state with dE/d{parameter} = 0 found between {a.parameters.value(parameter):.10g} and {b.parameters.value(parameter):.10g}")
 
 
 @lru_cache(maxsize=64)

@@ -1,22 +1,59 @@
-"""Stationary states of every kind, their continuation, and the periodic phases of paper Sec. IV.C (docs/phases.md)."""
+"""Routes to the periodic phases of paper Sec. IV.C (docs/phases.md), written on the public engine of virtlab.discrete.
 
-from ._continuation import Branch, BranchPoint, Continuation, Event
-from ._reports import write_phase_reports
-from ._problem import PeriodicProblem, Point, solve_at
-from ._stationary import Spectrum, constrained_spectrum, energy_along, project_onto_constraints, spectrum_at
+Routes
+------
+chain_phases, staircase_at, optimal_spacing_state, zero_force_along, lowest_along : the chain (Figs. 12-14)
+rhombus_phase, d4_state, relax_two_periods, period_forces, period_stiffness, descend_two_periods : the square (Fig. 15a)
+square_optimum, hexagonal_optima, hexagonal_optimum, compare_square_hexagonal, square_phase_map : four against six (Fig. 15)
+
+Studies
+-------
+run_phase_study, PhaseResult : a :class:`virtlab.protocols.PhaseStudy` run (``virtlab run protocols/chain_phases.yaml``)
+"""
+
+from ._chain import (
+    ChainPhases,
+    PaperPoints,
+    StateSummary,
+    chain_phases,
+    lowest_along,
+    optimal_spacing_state,
+    spacing_edge,
+    staircase_at,
+    summarise,
+    symmetric_start,
+    zero_force_along,
+)
+from ._square import (
+    RhombusPhase,
+    TwoPeriodRelaxation,
+    d4_state,
+    descend_two_periods,
+    period_forces,
+    period_stiffness,
+    relax_two_periods,
+    rhombus_phase,
+    with_two_periods,
+)
+from ._square_hex import (
+    LatticeState,
+    SquareHexComparison,
+    SquareMapPoint,
+    compare_square_hexagonal,
+    crossing,
+    describe,
+    hexagonal_optima,
+    hexagonal_optimum,
+    lowest_physical,
+    square_optimum,
+    square_phase_map,
+)
+from ._studies import PhaseResult, run_phase_study
 
 __all__ = [
-    "Branch",
-    "BranchPoint",
-    "Continuation",
-    "Event",
-    "PeriodicProblem",
-    "Point",
-    "Spectrum",
-    "constrained_spectrum",
-    "energy_along",
-    "project_onto_constraints",
-    "solve_at",
-    "spectrum_at",
-    "write_phase_reports",
+    "ChainPhases", "LatticeState", "PaperPoints", "PhaseResult", "RhombusPhase", "SquareHexComparison", "SquareMapPoint", "StateSummary",
+    "TwoPeriodRelaxation", "chain_phases", "compare_square_hexagonal", "crossing", "d4_state", "descend_two_periods", "describe",
+    "hexagonal_optima", "hexagonal_optimum", "lowest_along", "lowest_physical", "optimal_spacing_state", "period_forces",
+    "period_stiffness", "relax_two_periods", "rhombus_phase", "run_phase_study", "spacing_edge", "square_optimum", "square_phase_map",
+    "staircase_at", "summarise", "symmetric_start", "with_two_periods", "zero_force_along",
 ]

@@ -1,5 +1,6 @@
 """Protocols: schedules of prescribed spacings, loaded from and saved to YAML."""
 
+from ._phase import PhaseOutput, PhaseStudy
 from ._protocol import (
     BiaxialPressure,
     HexagonalCompression,
@@ -15,6 +16,8 @@ __all__ = [
     "HexagonalCompression",
     "LoadSchedule",
     "OutputOptions",
+    "PhaseOutput",
+    "PhaseStudy",
     "Protocol",
     "UniaxialPull",
     "load_protocol",

@@ -180,10 +180,19 @@ class HexagonalCompression(Protocol):
 _KINDS: dict[str, type[Protocol]] = {c.kind: c for c in (UniaxialPull, BiaxialPressure, HexagonalCompression)}
 
 
-def load_protocol(source: str | Path | dict[str, Any], overrides: list[str] | tuple[str, ...] = ()) -> Protocol:
-    """Read a protocol from a YAML file (or a mapping), apply ``key=value`` overrides, validate."""
+def load_protocol(source: str | Path | dict[str, Any], overrides: list[str] | tuple[str, ...] = ()) -> "Protocol | PhaseStudy":
+    """Read a protocol from a YAML file (or a mapping), apply ``key=value`` overrides, validate.
+
+    A load protocol (``protocol:`` uniaxial_pull, biaxial_pressure, hexagonal_compression) gives a
+    :class:`Protocol`; a phase study (``protocol:`` chain_phases, square_rhombus, ...) a :class:`PhaseStudy`.
+    """
+    from ._phase import PhaseStudy
+
     if isinstance(source, dict):
         data = source
     else:
         data, _ = _schema.read_yaml_file(source, "protocol")
-    return Protocol.from_dict(_schema.apply_overrides(data, list(overrides)))
+    data = _schema.apply_overrides(data, list(overrides))
+    if isinstance(data, dict) and data.get("protocol") in _schema.PHASE_KINDS:
+        return PhaseStudy.from_dict(data)
+    return Protocol.from_dict(data)

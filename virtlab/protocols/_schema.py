@@ -144,7 +144,7 @@ def validate(data: dict[str, Any]) -> dict[str, Any]:
 
     kind = data.get("protocol")
     if kind not in PROTOCOL_KINDS:
-        raise InputError("protocol", f"got {kind!r}; allowed: {', '.join(PROTOCOL_KINDS)}")
+        raise InputError("protocol", f"got {kind!r}; allowed: {', '.join(PROTOCOL_KINDS + PHASE_KINDS)}")
     out["protocol"] = kind
 
     name = data.get("name", kind)
@@ -253,4 +253,103 @@ def validate(data: dict[str, Any]) -> dict[str, Any]:
     if units is not None and not isinstance(units, dict):
         raise InputError("units", "must be a mapping (see the README's units section)")
     out["units"] = units
+    return out
+
+
+# -- phase studies (paper Sec. IV.C): continuation routes, not load schedules ------------------------------
+
+PHASE_KINDS = ("chain_phases", "chain_volumes", "chain_phase_map", "optimum_volume", "square_rhombus", "square_hexagonal",
+               "square_phase_map")
+_PHASE_KEYS = {
+    "chain_phases": {"reduced_volume", "paper_points"},
+    "chain_volumes": {"reduced_volume"},
+    "chain_phase_map": {"reduced_volume"},
+    "optimum_volume": {"volume_offsets"},
+    "square_rhombus": {"reduced_volume"},
+    "square_hexagonal": {"reduced_volume"},
+    "square_phase_map": {"reduced_volume"},
+}
+_PHASE_COMMON = {"name", "description", "protocol", "omega", "resolutions", "output"}
+_PHASE_DEFAULT_RESOLUTIONS = {"chain_phases": [17, 25], "chain_volumes": [17], "chain_phase_map": [17], "optimum_volume": [17],
+                              "square_rhombus": [13, 17], "square_hexagonal": [13, 17], "square_phase_map": [13]}
+_ONE_VOLUME = {"chain_phases", "square_rhombus"}
+_ONE_OMEGA = {"chain_phases", "chain_volumes", "square_rhombus", "square_hexagonal"}
+MAX_STUDY_POINTS = 64
+
+
+def _numbers(field: str, value: Any, *, one: bool, low: float, high: float, what: str, strict_low: bool = True) -> tuple[float, ...]:
+    items = value if isinstance(value, list) else [value]
+    if one and len(items) != 1:
+        raise InputError(field, f"give one {what}, got a list of {len(items)}")
+    if not items:
+        raise InputError(field, f"the list is empty; give at least one {what}")
+    if len(items) > MAX_STUDY_POINTS:
+        raise InputError(field, f"{len(items)} values; at most {MAX_STUDY_POINTS} per study")
+    out = []
+    for item in items:
+        v = _number(field, item)
+        if not ((low < v if strict_low else low <= v) and v < high):
+            raise InputError(field, f"{v:g} is outside ({low:g}, {high:g}); {what}")
+        out.append(v)
+    if len(set(out)) != len(out):
+        raise InputError(field, "contains a value twice")
+    return tuple(out)
+
+
+def validate_phase_study(data: dict[str, Any]) -> dict[str, Any]:
+    """Check a phase-study file (``protocol:`` one of :data:`PHASE_KINDS`) and return a normalised copy."""
+    kind = data.get("protocol")
+    _unknown("", data, _PHASE_COMMON | _PHASE_KEYS[kind])
+    out: dict[str, Any] = {"protocol": kind}
+    name = data.get("name", kind)
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise InputError("name", f"got {name!r}; use letters, digits, '-', '_' or '.'")
+    out["name"] = name
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise InputError("description", "must be text")
+    out["description"] = description
+    if "omega" not in data:
+        raise InputError("omega", "missing; give the adhesion potential, a number > 1" + ("" if kind in _ONE_OMEGA else " or a list of them"))
+    out["omega"] = _numbers("omega", data["omega"], one=kind in _ONE_OMEGA, low=1.0, high=MAX_ADHESION,
+                            what="adhesion potential omega > 1 (an adhesive equilibrium needs omega > 1)")
+    if "volume_offsets" in _PHASE_KEYS[kind]:
+        offsets = data.get("volume_offsets", [-0.1, -0.06, -0.03, -0.015, 0.01, 0.025, 0.05])
+        out["volume_offsets"] = _numbers("volume_offsets", offsets, one=False, low=-0.5, high=0.5,
+                                         what="offset of v from v* = (2 sqrt(omega) - 1)/omega, in (-0.5, 0.5)")
+        if 0.0 in out["volume_offsets"]:
+            raise InputError("volume_offsets", "0 is v* itself, where the stadium is the only feasible cell (degenerate constraints); "
+                             "sample around it")
+    else:
+        out["volume_offsets"] = ()
+    if "reduced_volume" in _PHASE_KEYS[kind]:
+        if "reduced_volume" not in data:
+            raise InputError("reduced_volume", "missing; give the reduced volume v, 0 < v < 1" + ("" if kind in _ONE_VOLUME else " (or a list)"))
+        out["reduced_volume"] = _numbers("reduced_volume", data["reduced_volume"], one=kind in _ONE_VOLUME, low=0.0, high=1.0,
+                                         what="reduced volume v (a circle of perimeter 2 pi has v = 1)")
+    else:
+        out["reduced_volume"] = ()
+    points = data.get("paper_points", {}) or {}
+    if not isinstance(points, dict):
+        raise InputError("paper_points", "must be a mapping: staircase: R, zigzag: R (the spacings of the paper's states a and c)")
+    _unknown("paper_points", points, {"staircase", "zigzag"})
+    out["paper_points"] = {k: float(_number(f"paper_points.{k}", v)) for k, v in points.items()}
+    for k, v in out["paper_points"].items():
+        if not 0.5 < v < 2.5:
+            raise InputError(f"paper_points.{k}", f"{v:g} is not a spacing of the chain in (0.5, 2.5)")
+    res = data.get("resolutions", _PHASE_DEFAULT_RESOLUTIONS[kind])
+    items = res if isinstance(res, list) else [res]
+    if not items or len(items) > 4:
+        raise InputError("resolutions", "give 1 to 4 numbers of nodes per piece (the first is reported, the others check it)")
+    nodes = []
+    for item in items:
+        if isinstance(item, bool) or not isinstance(item, int) or not 7 <= item <= 49:
+            raise InputError("resolutions", f"got {item!r}; nodes per piece must be whole numbers from 7 to 49")
+        nodes.append(item)
+    out["resolutions"] = tuple(nodes)
+    output = data.get("output", {}) or {}
+    if not isinstance(output, dict):
+        raise InputError("output", "must be a mapping with keys figures, report")
+    _unknown("output", output, {"figures", "report"})
+    out["output"] = {"figures": _flag("output.figures", output.get("figures", True)), "report": _flag("output.report", output.get("report", True))}
     return out

@@ -41,3 +41,25 @@ def rhombus_spacing_as_printed(reduced_volume: float) -> float:
 
 RHOMBUS_SPACING_QUOTED = 1.773
 """Text after Eq. 47: 'It gives R_s = 1.773 for omega = 4' (Fig. 15a: v = 0.94, R = 1.774)."""
+
+
+# -- the periodic phases with the area fixed (Sec. IV.C, Figs. 12-15) ------------------------------------
+CHAIN_PHASES = {
+    "omega": 4.0,
+    "v": 0.8,
+    "staircase_R": 1.11,  # Fig. 12a
+    "staircase_dp": 2.48,  # Fig. 12a
+    "critical_R": 1.1056,  # Fig. 12b / Fig. 13, point b: "an unstable saddle point", an energy barrier
+    "zigzag_R": 1.10,  # Fig. 12c
+    "zigzag_dp": -2.65,  # Fig. 12c
+    "E_t": 0.06,  # text after Eq. 45 at v = 0.8
+}
+"""Fig. 12 and Fig. 13: the staircase, the critical state b (a saddle, the top of a barrier) and the zig-zag."""
+
+SQUARE_HEX = {
+    "rhombus_R": 1.774,  # Fig. 15a, omega = 4, v = 0.94, "equal period ... in two upright directions"
+    "six_neighbours_below_v": 0.92,  # text: "the central cell's two untouched neighbors will adhere to it when v < 0.92"
+    "hex_v": 0.90,  # Fig. 15b
+    "hex_R": 1.77,  # Fig. 15b: "equal period R = 1.77 in two directions with the include angel pi/3"
+}
+"""Fig. 15 and the text around it."""

@@ -72,49 +72,48 @@ def check_output_folder(out_dir: Path | str) -> Path:
     return out_dir
 
 
-def write_report(result: Result, out_dir: Path | str) -> Path:
-    """Write curve.csv, summary.csv, report.md, figures and protocol.yaml into ``out_dir``.
+def provenance(kind: str, extra: list[str] | None = None) -> list[str]:
+    """Who made a report: virtlab's version and git commit (when run from a repository), the date, what was run."""
+    import datetime
+    import subprocess
+
+    from .. import __version__
+
+    commit = "not a git checkout"
+    try:
+        root = Path(__file__).resolve().parents[2]
+        out = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True, timeout=5)
+        if out.returncode == 0:
+            commit = out.stdout.strip()
+            dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True, timeout=5)
+            if dirty.returncode == 0 and dirty.stdout.strip():
+                commit += " (with uncommitted changes)"
+    except (OSError, subprocess.SubprocessError):
+        pass
+    date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    return [f"virtlab {__version__}, commit {commit}", f"made {date}", f"run: {kind}"] + list(extra or [])
+
+
+def write_report(result, out_dir: Path | str) -> Path:
+    """Write a run's report folder: a protocol run (curve.csv, summary.csv, events.csv, report.md, figures) or a
+    phase study (its tables, figures, README.md), with protocol.yaml.
 
     Everything is first written to a temporary sibling folder and then moved into place, so an
     interrupted or failing write leaves the previous report untouched.
     """
-    from . import _figures, _markdown  # matplotlib only when a report is written
-
     out_dir = check_output_folder(out_dir)
     try:
         tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{out_dir.name}-", dir=out_dir.parent))
     except OSError as exc:
         raise InputError("--out", f"cannot write in {out_dir.parent} ({exc.strerror or exc.__class__.__name__})") from None
     try:
-        opts = result.protocol.output
-        (tmp / "protocol.yaml").write_text(result.protocol.to_yaml())
-        if opts.curve:
-            result.curve.to_csv(tmp / "curve.csv", index=False)
-        if opts.summary:
-            result.summary.to_csv(tmp / "summary.csv", index=False)
-            result.events.to_csv(tmp / "events.csv", index=False)
-        if opts.shapes:
-            _shapes_table(result).to_csv(tmp / "shapes.csv", index=False)
-        figures: dict[str, str] = {}
-        dense, note = (None, None)
-        if opts.figures:
-            dense, note = _dense_summary(result)
-            curve_name = "force_strain.png" if result.protocol.response == "force" else "pressure_area_strain.png"
-            _figures.load_curve(result, dense, tmp / curve_name)
-            figures["Load curve, failure points marked x"] = curve_name
-            if len(result.protocol.omega) > 1 or dense is not None:
-                panels = "fig4_panels.png" if result.protocol.response == "force" else "fig5_panels.png"
-                companion = _companion_lattice(result, dense)
-                _figures.paper_panels(result, dense, tmp / panels, companion)
-                figures["The paper's Fig. 4 panels" if panels.startswith("fig4") else "The paper's Fig. 5 panels"] = panels
-            if result.protocol.reduced_volume is not None:
-                _figures.pressure_difference(result, tmp / "pressure_difference.png")
-                figures["Pressure difference along the load"] = "pressure_difference.png"
-            if opts.shapes:
-                _figures.shapes(result, tmp / "shapes.png")
-                figures["Cell shapes (neighbours in grey)"] = "shapes.png"
-        if opts.report:
-            (tmp / "report.md").write_text(_markdown.render(result, figures, note, _other_lattice_summary(result)))
+        if isinstance(result, Result):
+            _fill_protocol_report(result, tmp)
+        else:
+            from ._phases import write_phase_report
+
+            (tmp / "protocol.yaml").write_text(result.study.to_yaml())
+            write_phase_report(result, tmp, provenance(result.study.kind, [f"nodes per piece: {', '.join(str(n) for n in result.study.resolutions)}"]))
         if out_dir.exists():
             old = out_dir.with_name(f".old-{out_dir.name}")
             if old.exists():
@@ -128,3 +127,37 @@ def write_report(result: Result, out_dir: Path | str) -> Path:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return out_dir
+
+
+def _fill_protocol_report(result: Result, tmp: Path) -> None:
+    from . import _figures, _markdown  # matplotlib only when a report is written
+
+    opts = result.protocol.output
+    (tmp / "protocol.yaml").write_text(result.protocol.to_yaml())
+    if opts.curve:
+        result.curve.to_csv(tmp / "curve.csv", index=False)
+    if opts.summary:
+        result.summary.to_csv(tmp / "summary.csv", index=False)
+        result.events.to_csv(tmp / "events.csv", index=False)
+    if opts.shapes:
+        _shapes_table(result).to_csv(tmp / "shapes.csv", index=False)
+    figures: dict[str, str] = {}
+    dense, note = (None, None)
+    if opts.figures:
+        dense, note = _dense_summary(result)
+        curve_name = "force_strain.png" if result.protocol.response == "force" else "pressure_area_strain.png"
+        _figures.load_curve(result, dense, tmp / curve_name)
+        figures["Load curve, failure points marked x"] = curve_name
+        if len(result.protocol.omega) > 1 or dense is not None:
+            panels = "fig4_panels.png" if result.protocol.response == "force" else "fig5_panels.png"
+            companion = _companion_lattice(result, dense)
+            _figures.paper_panels(result, dense, tmp / panels, companion)
+            figures["The paper's Fig. 4 panels" if panels.startswith("fig4") else "The paper's Fig. 5 panels"] = panels
+        if result.protocol.reduced_volume is not None:
+            _figures.pressure_difference(result, tmp / "pressure_difference.png")
+            figures["Pressure difference along the load"] = "pressure_difference.png"
+        if opts.shapes:
+            _figures.shapes(result, tmp / "shapes.png")
+            figures["Cell shapes (neighbours in grey)"] = "shapes.png"
+    if opts.report:
+        (tmp / "report.md").write_text(_markdown.render(result, figures, note, _other_lattice_summary(result)))

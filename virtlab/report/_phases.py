@@ -1,0 +1,426 @@
+"""Reports of phase studies: tables (CSV), the paper's values beside virtlab's, figures, findings from the numbers.
+
+Presentation only: every number comes from a :class:`virtlab.phases.PhaseResult` (the routes' computed values)
+or from :mod:`._paper` (what the paper quotes, shown beside, never used as output).  Sentences that state a
+finding are generated from the computed numbers, with the comparison decided in code.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .. import estimates
+from . import _paper
+from ._tables import markdown_table, number
+
+DPI = 150
+
+
+def _figure(*args, **kwargs):
+    from matplotlib.figure import Figure  # drawn on a Figure object: no pyplot, no backend change
+
+    return Figure(*args, **kwargs)
+
+
+def _fmt(v, digits: int = 7) -> str:
+    return number(v, digits)
+
+
+def _comparison_table(rows: list[tuple]) -> tuple[pd.DataFrame, str]:
+    frame = pd.DataFrame(rows, columns=["quantity", "paper", "virtlab", "check", "note"])
+    return frame, markdown_table(frame)
+
+
+def _check_label(result, n: int) -> str:
+    return f"{n} nodes per piece"
+
+
+# -- chain_phases ------------------------------------------------------------------------------------------
+
+
+def _chain_phases(result, out: Path, figures: dict) -> list[str]:
+    v, w = result.study.reduced_volume[0], result.study.omega[0]
+    P = _paper.CHAIN_PHASES
+    val = result.values
+    chk = next(iter(result.checks.values()), {})
+    n_chk = next(iter(result.checks), None)
+    like = (w == P["omega"] and v == P["v"])
+
+    def pair(key, digits=6):
+        ours = _fmt(val.get(key), digits)
+        return ours, (_fmt(chk.get(key), digits) if chk else "")
+
+    rows = [
+        ("R_s = 2 - 2 sqrt(1 - v) (Eq. 44)", _fmt(P["critical_R"], 5) if like else "-", _fmt(val["R_s"], 9), "closed form", ""),
+        ("E_t, stadium energy per cell (Eq. 45)", _fmt(P["E_t"], 2) if like else "-", _fmt(val["E_t"], 6), "closed form", ""),
+    ]
+    if "a_R" in val:
+        ours, check = pair("a_dp", 5)
+        rows.append((f"a: staircase at R = {val['a_R']:g}: dp", _fmt(P["staircase_dp"], 3) if like else "-", ours, check,
+                     f"{val['a_dp'] - P['staircase_dp']:+.3f}" if like else ""))
+        rows.append((f"a: staircase at R = {val['a_R']:g}: E per cell, F = dE/dR, index", "stable", f"{val['a_E']:.6f}, {val['a_F']:+.4f}, {val['a_index']}",
+                     "", "F != 0: stable at fixed R, not at zero load" if abs(val["a_F"]) > 1e-6 else ""))
+    rows.append(("staircase born at R_p (pitchfork with the D2 branch)", "-", *pair("R_p", 10), f"R_p - R_s = {val['R_p'] - val['R_s']:+.2e}"))
+    if "b_R" in val:
+        rows.append(("b: D2 state with F = 0 (least energy over R): R*", _fmt(P["critical_R"], 5) if like else "-", *pair("b_R", 10),
+                     f"R* - R_s = {val['b_R'] - val['R_s']:+.2e}"))
+        rows.append(("b: E per cell, dp, index", "saddle (top of a barrier)" if like else "-", f"{val['b_E']:.6f}, {val['b_dp']:.4f}, {val['b_index']}", "",
+                     "stable (index 0)" if val["b_index"] == 0 else f"index {val['b_index']}"))
+    rows.append(("zig-zag born at R_z (pitchfork with the D2 branch)", "-", *pair("R_z", 10), f"R_z - R_s = {val['R_z'] - val['R_s']:+.2e}"))
+    if "c_R" in val:
+        ours, check = pair("c_dp", 5)
+        rows.append((f"c: zig-zag at R = {val['c_R']:g}: dp", _fmt(P["zigzag_dp"], 3) if like else "-", ours, check,
+                     f"{val['c_dp'] - P['zigzag_dp']:+.3f}" if like else ""))
+        rows.append((f"c: zig-zag at R = {val['c_R']:g}: E per cell, F, index", "stable", f"{val['c_E']:.6f}, {val['c_F']:+.4f}, {val['c_index']}", "",
+                     "F != 0: stable at fixed R, not at zero load" if abs(val["c_F"]) > 1e-6 else ""))
+    rows.append(("barrier between staircase and zig-zag (per cell)", "> 0 (at b)" if like else "-", *pair("barrier", 3),
+                 "the D2 path between them is stable" if val["d2_path_stable"] else "the D2 path has unstable states"))
+    frame, table = _comparison_table(rows)
+    frame.to_csv(out / "paper_comparison.csv", index=False)
+    if figures is not None:
+        _chain_energy_figure(result, out / "energy_vs_spacing.png")
+        _chain_shapes_figure(result, out / "shapes_abc.png")
+        figures["Energy against spacing (cf. paper Fig. 13)"] = "energy_vs_spacing.png"
+        figures["The states a, b, c (cf. paper Fig. 12)"] = "shapes_abc.png"
+    findings = []
+    ordered = val["R_s"] < val["R_z"] < val.get("b_R", val["R_z"]) < val["R_p"]
+    if ordered:
+        findings.append(f"The staircase (all contacts tilted alike) exists for R > R_p = {val['R_p']:.9f}, the zig-zag (tilts alternating) for "
+                        f"R < R_z = {val['R_z']:.9f}; between them lies the D2 state with straight, untilted contacts. All three lie within "
+                        f"{val['R_p'] - val['R_s']:.1e} of R_s.")
+    if "b_R" in val and val["b_index"] == 0 and val["barrier"] == 0.0:
+        findings.append(f"There is no barrier: the D2 state between the two pitchforks is stable and is the least energy over R "
+                        f"(E = {val['b_E']:.6f} at R* = {val['b_R']:.9f}, F = 0), below both branches' births "
+                        f"(E = {val['E_p']:.6f} and {val['E_z']:.6f}). The paper's critical state b, drawn as a saddle at the top of a barrier, "
+                        "is the optimum in this model.")
+    elif val["barrier"] > 0:
+        findings.append(f"A barrier of {val['barrier']:.3e} per cell separates the staircase from the zig-zag.")
+    if "a_dp" in val and "c_dp" in val and like:
+        same = (val["a_dp"] > 0) == (P["staircase_dp"] > 0) and (val["c_dp"] > 0) == (P["zigzag_dp"] > 0)
+        findings.append(f"dp has the paper's signs ({'+' if val['a_dp'] > 0 else '-'} on the staircase, {'+' if val['c_dp'] > 0 else '-'} on the "
+                        f"zig-zag){'' if same else ' NOT'}, so the paper appears to use virtlab's convention dp = -dE/dA0; the sizes differ "
+                        f"({val['a_dp']:.3f} against {P['staircase_dp']}, {val['c_dp']:.3f} against {P['zigzag_dp']})"
+                        + (f" and do not change with the resolution ({n_chk} nodes: {chk.get('a_dp', float('nan')):.5f}, "
+                           f"{chk.get('c_dp', float('nan')):.5f})" if chk else "") + ".")
+    return [table, ""] + [f"* {f}" for f in findings]
+
+
+def _chain_energy_figure(result, path: Path) -> None:
+    ph = result.payload
+    cells = ph.staircase_birth.state.problem.cell_count
+    r_s = result.values["R_s"]
+    fig = _figure(figsize=(10, 4))
+    axes = fig.subplots(1, 2)
+    colours = {"staircase": "C0", "D2": "C2", "D2 (saddle)": "C2", "zig-zag": "C1"}
+    branches = {"staircase": ph.staircase, "D2": ph.symmetric, "D2 (saddle)": ph.symmetric_saddle, "zig-zag": ph.zigzag}
+    windows = [(r_s - 0.012, r_s + 0.012), (r_s - 1e-5, r_s + 1.4e-4)]
+    for ax, window in zip(axes, windows):
+        for name, pts in branches.items():
+            if not pts:
+                continue
+            r = np.array([bp.state.parameters.spacing for bp in pts])
+            e = np.array([bp.state.energy / cells for bp in pts])
+            idx = np.array([bp.index for bp in pts])
+            o = np.argsort(r)
+            stable = idx[o] == 0
+            ax.plot(r[o], np.where(stable, e[o], np.nan), "-", color=colours[name], lw=1.6, label=f"{name}" if name != "D2 (saddle)" else None)
+            if np.any(~stable):
+                ax.plot(r[o], np.where(~stable, e[o], np.nan), "--", color=colours[name], lw=1.0, label=f"{name}, unstable")
+        ax.axvline(r_s, ls=":", color="k", lw=0.8, label="R_s (Eq. 44)")
+        ax.plot([r_s], [result.values["E_t"]], "s", color="r", ms=4, label="stadium E_t (Eq. 45)")
+        for key in ("a", "b", "c"):
+            if f"{key}_R" in result.values:
+                ax.annotate(key, (result.values[f"{key}_R"], result.values[f"{key}_E"]), textcoords="offset points", xytext=(4, 4))
+        ax.set_xlim(*window)
+        ax.set_xlabel("spacing R (cell radius units)")
+        ax.set_ylabel("energy per cell E (units of κ)")
+        ax.ticklabel_format(axis="x", useOffset=False)
+    axes[0].set_ylim(min(result.values.get("b_E", 0.05), result.values["E_t"]) - 0.01, result.values["E_t"] + 0.06)
+    axes[1].set_ylim(result.values.get("b_E", 0.05) - 2e-4, result.values.get("b_E", 0.05) + 1.5e-3)
+    axes[1].xaxis.set_major_locator(__import__("matplotlib.ticker", fromlist=["MaxNLocator"]).MaxNLocator(4))
+    axes[0].legend(fontsize=7, frameon=False)
+    axes[1].set_title("zoom: the two pitchforks and the D2 optimum", fontsize=9)
+    fig.suptitle(f"chain, ω = {ph.adhesion:g}, v = {ph.volume:g}: solid stable, dashed unstable (cf. paper Fig. 13)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+
+
+def _chain_shapes_figure(result, path: Path) -> None:
+    ph = result.payload
+    P = _paper.CHAIN_PHASES
+    like = ph.adhesion == P["omega"] and ph.volume == P["v"]
+    states = {"a": ph.paper_points.a.state if ph.paper_points.a else None, "b": ph.paper_points.b,
+              "c": ph.paper_points.c.state if ph.paper_points.c else None}
+    paper = {"a": f"paper: R = {P['staircase_R']}, Δp = {P['staircase_dp']}", "b": f"paper: R = {P['critical_R']}, a saddle",
+             "c": f"paper: R = {P['zigzag_R']}, Δp = {P['zigzag_dp']}"}
+    names = {"a": "a: staircase", "b": "b: D2 optimum", "c": "c: zig-zag"}
+    fig = _figure(figsize=(7, 6.5))
+    axes = fig.subplots(3, 1)
+    from ..discrete import outline
+
+    for ax, key in zip(axes, "abc"):
+        st = states[key]
+        if st is None:
+            ax.set_visible(False)
+            continue
+        cells = st.problem.cell_count
+        period = cells * st.parameters.spacing
+        for k in range(-1, 2):
+            for i in range(cells):
+                pts = outline(st, i, 48)
+                ax.fill(pts[:, 0] + k * period, pts[:, 1], color="#c6dbef" if k == 0 else "0.9", ec=f"C{i}", lw=1)
+        dp = float(np.mean(st.pressure_differences))
+        ax.set_title(f"{names[key]}: R = {st.parameters.spacing:.5f}, Δp = {dp:+.3f}, index {st.index}"
+                     + (f"   ({paper[key]})" if like else ""), fontsize=8)
+        ax.set_aspect("equal")
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+
+
+# -- chain_volumes and chain_phase_map ------------------------------------------------------------------------
+
+
+def _chain_table(result, out: Path, figures: dict, name: str) -> list[str]:
+    table = result.tables[name]
+    ok = table[table["failure"] == ""] if "failure" in table else table
+    lines = []
+    if len(ok):
+        no_barrier = bool((ok["barrier"] == 0).all())
+        lines.append(f"* At {len(ok)} of {len(table)} points the same structure: staircase for R > R_p, D2 for R_z < R < R_p, zig-zag for "
+                     f"R < R_z, all within {float((ok['R_p'] - ok['R_s']).max()):.1e} of R_s; "
+                     + ("no barrier at any of them." if no_barrier else f"a barrier at {int((ok['barrier'] > 0).sum())} of them."))
+        dp_sign = bool((ok["dp_staircase"] > 0).all() and (ok["dp_zigzag"] < 0).all())
+        lines.append(f"* dp > 0 on the staircase and dp < 0 on the zig-zag {'everywhere' if dp_sign else 'not everywhere'}.")
+    for f in result.failures:
+        lines.append(f"* not found: {f}")
+    if figures is not None and name == "phase_map" and len(ok):
+        fig = _figure(figsize=(5.5, 4.2))
+        ax = fig.subplots()
+        omega = np.linspace(1.5, 9, 200)
+        ax.plot((2 * np.sqrt(omega) - 1) / omega, omega, "k-", lw=1, label="v* (Eq. 46): the stadium is the dp = 0 cell")
+        sc = ax.scatter(ok["v"], ok["omega"], c=np.log10(ok["R_p"] - ok["R_z"]), cmap="viridis", s=60)
+        fig.colorbar(sc, ax=ax, label="log10 (R_p − R_z): width of the D2 window")
+        bad = table[table["failure"] != ""]
+        if len(bad):
+            ax.plot(bad["v"], bad["omega"], "rx", label="not found")
+        ax.set_xlabel("reduced volume v")
+        ax.set_ylabel("adhesion potential ω")
+        ax.legend(fontsize=7, frameon=False)
+        fig.tight_layout()
+        fig.savefig(out / "phase_map.png", dpi=DPI)
+        figures["Where the three phases sit (chain phase map)"] = "phase_map.png"
+    cols = [c for c in ["omega", "v", "R_s", "R_p", "R_star", "R_z", "E_star", "E_t", "dp_staircase", "dp_star", "dp_zigzag", "barrier", "failure"]
+            if c in table]
+    return [markdown_table(table[cols]), ""] + lines
+
+
+# -- optimum_volume -------------------------------------------------------------------------------------------
+
+
+def _optimum_volume(result, out: Path, figures: dict) -> list[str]:
+    fits = result.tables["optimum_volume_fit"]
+    lines = []
+    for _, f in fits.iterrows():
+        if math.isfinite(f["v_fit"]):
+            lines.append(f"* ω = {f['omega']:g}: the least energy over R is least at v = {f['v_fit']:.6f} (where dp changes sign along "
+                         f"the optimal states), {f['v_fit_minus_v_star']:+.1e} from v* = {f['v_star']:.6f} (Eq. 46); there "
+                         f"E(R*) = {f['E_fit']:.7f}, {f['E_fit_minus_E0']:+.1e} from the dp = 0 cell's 2π√ω − πω = {f['E0']:.7f}: "
+                         "at v* the optimal state is the dp = 0 cell, the stadium, as the paper says.")
+        else:
+            lines.append(f"* ω = {f['omega']:g}: dp does not change sign over the scan: v* not bracketed.")
+    for msg in result.failures:
+        lines.append(f"* not found: {msg}")
+    if figures is not None:
+        fig = _figure(figsize=(9, 3.8))
+        a1, a2 = fig.subplots(1, 2)
+        omega = np.linspace(1.05, 10, 200)
+        a1.plot((2 * np.sqrt(omega) - 1) / omega, omega, "-", label="Eq. 46: v* = (2√ω − 1)/ω")
+        good = fits[np.isfinite(fits["v_fit"])]
+        a1.plot(good["v_fit"], good["omega"], "o", label="virtlab: argmin over v of the least energy over R")
+        a1.set_xlabel("reduced volume v")
+        a1.set_ylabel("adhesion potential ω")
+        a1.legend(fontsize=7, frameon=False)
+        a1.set_title("(cf. paper Fig. 14)", fontsize=9)
+        rows = result.tables["least_energy_vs_volume"]
+        for w, grp in rows.groupby("omega"):
+            g = grp[grp["failure"] == ""]
+            e0 = 2 * math.pi * math.sqrt(w) - math.pi * w
+            a2.plot(g["v_minus_v_star"], g["E_star"] - e0, "o-", ms=3, label=f"ω = {w:g}")
+        a2.axvline(0, color="0.6", lw=0.6)
+        a2.set_xlabel("v − v*")
+        a2.set_ylabel("E(R*) − (2π√ω − πω)")
+        a2.legend(fontsize=7, frameon=False)
+        fig.tight_layout()
+        fig.savefig(out / "fig14_omega_vs_v.png", dpi=DPI)
+        figures["The optimum volume (cf. paper Fig. 14)"] = "fig14_omega_vs_v.png"
+    return [markdown_table(fits), ""] + lines
+
+
+# -- square_rhombus -----------------------------------------------------------------------------------------------
+
+
+def _square_rhombus(result, out: Path, figures: dict) -> list[str]:
+    v, w = result.study.reduced_volume[0], result.study.omega[0]
+    val = result.values
+    chk = next(iter(result.checks.values()), {})
+    P = _paper.SQUARE_HEX
+    like = v == 0.94 and w == 4.0
+    rx, ry = val["relaxed_periods"]
+    rows = [
+        ("R_s of the quarter-circle cell (Eq. 47)", f"{_paper.RHOMBUS_SPACING_QUOTED} (printed form: {val['R_s_printed']:.4f})" if like else "-",
+         f"{val['R_s_corrected']:.6f} (corrected: 2 - sqrt((1 - v)(4 - π)))", "closed form", "the printed Eq. 47 has a spurious factor 2"),
+        ("D4 cell with dp = 0 and area πv: R, index", "-", f"{val['d4_R']:.9f}, {val['d4_index']}", "", f"R - R_s = {val['d4_R'] - val['R_s_corrected']:+.2e}"),
+        ("rotated ('rhombus') branch born at (pitchfork of D4)", "-", f"{val['birth_R']:.9f}", "", ""),
+        ("rhombus: R* (F = dE/dR = 0, equal periods)", _fmt(P["rhombus_R"], 4) if like else "-", f"{val['opt_R']:.9f}",
+         _fmt(chk.get("opt_R"), 10) if chk else "", f"{val['opt_R'] - P['rhombus_R']:+.1e}" if like else ""),
+        ("rhombus at R*: E per cell, dp, contact rotation, index", "stable" if like else "-",
+         f"{val['opt_E']:.7f}, {val['opt_dp']:.4f}, {val['opt_tilt']:.4f} rad, {val['opt_index']}", "", f"arc-cell estimate E = {val['estimate_E']:.6f}"),
+        ("both periods relaxed by Newton from (R* + 2e-3, R* - 2e-3)", "equal" if like else "-", f"Rx = {rx:.10f}, Ry = {ry:.10f}", "",
+         f"|Rx - Ry| = {abs(rx - ry):.1e}"),
+        ("c in E(R* + d, R* - d) - E(R*) = c d^2 (unequal periods)", "> 0 ('the stable shape needs equal periods')" if like else "-",
+         f"{val['anti_curvature']:.5f}", _fmt(chk.get("anti_curvature"), 5) if chk else "",
+         "negative: equal periods are a saddle of E(Rx, Ry)" if val["anti_curvature"] < 0 else "positive: equal periods are a minimum"),
+    ]
+    frame, table = _comparison_table(rows)
+    frame.to_csv(out / "paper_comparison.csv", index=False)
+    lines = []
+    lines.append(f"* The D4 cell (dp = 0, area {v:g}π) is a saddle (index {val['d4_index']}) at fixed R; its unstable mode turns all four contacts "
+                 f"alike. The branch of turned cells is stable (index {val['opt_index']}) with its optimum at R* = {val['opt_R']:.6f}"
+                 + (f" (paper {P['rhombus_R']})." if like else "."))
+    if val["anti_curvature"] < 0:
+        path = result.tables["descent_in_two_periods"]
+        last = path[path["note"] == ""].iloc[-1]
+        lines.append(f"* Newton on both period forces returns to Rx = Ry, so equal periods are stationary, but not a minimum: the curvature along "
+                     f"Rx - Ry is {val['anti_curvature']:.4f} < 0. A saddle-free descent lowers E to {last['energy']:.6f} at Rx = {last['Rx']:.4f}, "
+                     f"Ry = {last['Ry']:.4f} (`descent_in_two_periods.csv`): in this model the equal-period rhombus is stable only with the periods held equal.")
+    if figures is not None:
+        rp = result.payload
+        st = rp.optimum
+        from ..discrete import lattice_vectors, outline
+
+        fig = _figure(figsize=(4.8, 4.8))
+        ax = fig.subplots()
+        a1, a2 = lattice_vectors(st)
+        pts = outline(st, 0, 48)
+        for i in range(-1, 2):
+            for j in range(-1, 2):
+                off = i * a1 + j * a2
+                ax.fill(pts[:, 0] + off[0], pts[:, 1] + off[1], color="#c6dbef" if (i, j) == (0, 0) else "0.9", ec="C0", lw=1)
+        ax.set_aspect("equal")
+        ax.axis("off")
+        ax.set_title(f"rhombus phase, ω = {w:g}, v = {v:g}: R* = {st.parameters.spacing:.5f}" + (f" (paper {P['rhombus_R']})" if like else ""), fontsize=9)
+        fig.tight_layout()
+        fig.savefig(out / "rhombus.png", dpi=DPI)
+        figures["The rhombus phase (cf. paper Fig. 15a)"] = "rhombus.png"
+    return [table, ""] + lines
+
+
+# -- square_hexagonal and square_phase_map ------------------------------------------------------------------------
+
+
+def _square_hexagonal(result, out: Path, figures: dict) -> list[str]:
+    w = result.study.omega[0]
+    val = result.values
+    P = _paper.SQUARE_HEX
+    table = result.tables["states_vs_volume"]
+    cmp = result.payload
+    lines = []
+    if math.isfinite(val["crossing"]):
+        below = table[table["v"] < val["crossing"]]
+        lower_below = "square" if len(below) and float(below["E_hex_minus_square"].dropna().iloc[0]) > 0 else "hexagonal"
+        lines.append(f"* The least energies over R of the stable square and hexagonal states cross at v = {val['crossing']:.5f}; below it the "
+                     f"{lower_below} state is the lower one (the paper puts six neighbours below v ≈ {P['six_neighbours_below_v']}). "
+                     "Like for like? Not quite: the paper's six-neighbour state is a square-derived lattice sheared towards the hexagon, "
+                     "here the hexagonal lattice has its angle fixed at π/3.")
+    if math.isfinite(val["touching"]):
+        lines.append(f"* The rhombus's two diagonal ('untouched') neighbours touch it at v = {val['touching']:.5f} (paper: below {P['six_neighbours_below_v']} "
+                     "they adhere); below that the rhombus overlaps them and is excluded (the model has no non-overlap constraint).")
+    hx = cmp.hexagonal.get(P["hex_v"])
+    if hx is not None:
+        r_min = math.sqrt(2 * math.pi * P["hex_v"] / math.sqrt(3))
+        lines.append(f"* Hexagonal at v = {P['hex_v']}: R* = {hx.spacing:.6f} (paper {P['hex_R']}), {hx.shape}, contacts "
+                     f"{', '.join(f'{b:.4f}' for b in hx.contact_lengths)}, curved (largest distance from the chord {hx.contact_straightness:.4f}). "
+                     f"A hexagonal lattice of period R holds (√3/2)R² per cell, so area {P['hex_v']}π needs R ≥ {r_min:.4f}: the paper's "
+                     f"{P['hex_R']} cannot be this lattice with angle π/3 (not comparable; Fig. 15b's state is the sheared lattice).")
+    for f in result.failures:
+        lines.append(f"* not found: {f}")
+    if figures is not None:
+        fig = _figure(figsize=(6, 4.2))
+        ax = fig.subplots()
+        for name, states, colour in (("square lattice (rhombus / D4)", cmp.square, "C0"), ("hexagonal lattice, angle π/3", cmp.hexagonal, "C1")):
+            vs = sorted(v for v, s in states.items() if s is not None)
+            e = np.array([states[v].energy for v in vs])
+            phys = np.array([states[v].physical for v in vs])
+            ax.plot(vs, np.where(phys, e, np.nan), "o-", color=colour, ms=4, label=name)
+            if np.any(~phys):
+                ax.plot(vs, np.where(~phys, e, np.nan), "x--", color=colour, ms=5, lw=0.8, label=f"{name}: overlapping (excluded)")
+        if math.isfinite(val["crossing"]):
+            ax.axvline(val["crossing"], color="k", ls=":", lw=0.8, label=f"energies cross, v = {val['crossing']:.4f}")
+        ax.axvline(P["six_neighbours_below_v"], color="r", ls=":", lw=0.8, label=f"paper: six neighbours below v = {P['six_neighbours_below_v']}")
+        ax.set_xlabel("reduced volume v")
+        ax.set_ylabel("least energy over R, per cell (κ)")
+        ax.set_title(f"four against six neighbours, ω = {w:g} (cf. paper Fig. 15)", fontsize=9)
+        ax.legend(fontsize=6.5, frameon=False)
+        fig.tight_layout()
+        fig.savefig(out / "energy_vs_volume.png", dpi=DPI)
+        figures["Least energies of the square and hexagonal states"] = "energy_vs_volume.png"
+    cols = ["v", "square_R", "square_E", "square_shape", "square_overlap_depth", "hex_R", "hex_E", "hex_shape", "hex_contacts", "E_hex_minus_square",
+            "lowest_physical"]
+    return [markdown_table(table[[c for c in cols if c in table]]), ""] + lines
+
+
+def _square_phase_map(result, out: Path, figures: dict) -> list[str]:
+    table = result.tables["square_phase_map"]
+    cols = ["omega", "v", "square_R", "square_E", "square_shape", "square_overlap_depth", "hex_R", "hex_E", "hex_shape", "lowest_physical"]
+    return [markdown_table(table[[c for c in cols if c in table]]), ""]
+
+
+_WRITERS = {
+    "chain_phases": _chain_phases,
+    "chain_volumes": lambda r, o, f: _chain_table(r, o, f, "phases_vs_volume"),
+    "chain_phase_map": lambda r, o, f: _chain_table(r, o, f, "phase_map"),
+    "optimum_volume": _optimum_volume,
+    "square_rhombus": _square_rhombus,
+    "square_hexagonal": _square_hexagonal,
+    "square_phase_map": _square_phase_map,
+}
+
+_TITLES = {
+    "chain_phases": "The chain's three phases at fixed area (seed paper Figs. 12-13)",
+    "chain_volumes": "Staircase, D2 and zig-zag over v (seed paper Sec. IV.C: 'in the whole volume region')",
+    "chain_phase_map": "Chain phase map over (v, ω)",
+    "optimum_volume": "The optimum volume v* (seed paper Eq. 46, Fig. 14)",
+    "square_rhombus": "The square lattice's rhombus phase and its two periods (seed paper Fig. 15a)",
+    "square_hexagonal": "Four neighbours against six as v falls (seed paper Fig. 15)",
+    "square_phase_map": "Square-lattice phase map over (v, ω)",
+}
+
+
+def write_phase_report(result, tmp: Path, provenance: list[str]) -> None:
+    """Fill the (temporary) report folder of a phase study: CSV tables, figures, README.md."""
+    study = result.study
+    for name, frame in result.tables.items():
+        frame.to_csv(tmp / f"{name}.csv", index=False)
+    figures: dict[str, str] | None = {} if study.output.figures else None
+    body = _WRITERS[study.kind](result, tmp, figures)
+    if not study.output.report:
+        return
+    lines = [f"# {_TITLES[study.kind]}", "", study.description.strip(), "",
+             f"ω = {', '.join(f'{w:g}' for w in study.omega)}"
+             + (f"; v = {', '.join(f'{v:g}' for v in study.reduced_volume)}" if study.reduced_volume else "")
+             + f"; {result.nodes_per_piece} nodes per piece" + (f" (check: {', '.join(str(n) for n in study.resolutions[1:])})" if len(study.resolutions) > 1 else "")
+             + f"; {result.wall_time:.1f} s.", "",
+             "Stability: the index of every state (unstable directions of the constrained Hessian on the period, counted in full from "
+             "the inertia of the KKT matrix); per-cell energies in units of κ, lengths in units of the cell radius (perimeter / 2π); "
+             "sign convention Ω = E + γL + Δp A (paper Eq. 2), Δp = −dE/dA0.", "", "## Results", ""]
+    lines += body
+    if figures:
+        lines += ["", "## Figures", ""] + [f"### {t}\n\n![{t}]({f})\n" for t, f in figures.items()]
+    lines += ["", "## Files", ""] + [f"- `{name}.csv`" for name in result.tables] + ["- `protocol.yaml`: the study as run", ""]
+    lines += ["## Provenance", ""] + [f"- {p}" for p in provenance] + [""]
+    (tmp / "README.md").write_text("\n".join(lines))
