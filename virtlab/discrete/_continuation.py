@@ -52,6 +52,7 @@ class StopReason(enum.Enum):
     EVENT = "stopped at an event"
     FEASIBILITY_EDGE = "met the feasibility edge"
     BEHIND = "the targets lie behind the start"
+    UNRESOLVED = "met an event past which no stable state was found on this contact graph"
 
 
 @dataclass(frozen=True)
@@ -317,6 +318,19 @@ def continuation(problem: Problem, start: State, parameter: ParameterName, optio
         if to_zero[p_hit] < ds:
             if lengths[p_hit] <= opts.contact_floor:
                 event = _vanishing(walk, current, points[-2] if len(points) > 1 else None, p_hit, float(to_zero[p_hit]))
+                if targets and (targets[0] - current.parameter) * (event.parameter - targets[0]) > 0:
+                    # a requested load between here and the zero: land on it (the piece is short but not gone)
+                    try:
+                        landed = walk.point(walk.land(current, targets[0]), t0, target=True)
+                    except SolverError:
+                        landed = None
+                    if landed is not None and np.all(landed.state.piece_lengths > 0):
+                        points.append(landed)
+                        targets.pop(0)
+                        current = landed
+                        if not targets:
+                            return stop(StopReason.REACHED, f"reached {parameter} = {current.parameter:.10g}")
+                        continue
                 events.append(event)
                 if event.kind in opts.stop_at:
                     return stop(StopReason.EVENT, f"{event.kind.replace('_', ' ')} (piece {p_hit}) at {parameter} = {event.parameter:.10g}", event)

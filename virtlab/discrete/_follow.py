@@ -25,7 +25,6 @@ import numpy as np
 
 from ..errors import SolverError
 from ._continuation import (
-    Branch,
     BranchPoint,
     ContinuationOptions,
     Event,
@@ -33,6 +32,7 @@ from ._continuation import (
     StopReason,
     continuation,
     critical_modes,
+    switch_branch,
 )
 from ._descent import descend
 from ._problem import ParameterName, State
@@ -119,7 +119,7 @@ def follow(start: State, parameter: ParameterName, targets=(), *, branch: Branch
                 return Path(parameter, tuple(points), tuple(transitions),
                             Stop(StopReason.EVENT, f"the branch turns back (fold) at {parameter} = {f.parameter:.10g} before reaching "
                                  f"{remaining[0]:.10g}: no state of this branch lies beyond it", f.parameter))
-        if br.stop.reason is StopReason.REACHED or (not remaining and targets):
+        if br.stop.reason is StopReason.REACHED:
             return Path(parameter, tuple(points), tuple(transitions), br.stop)
         if br.stop.reason is not StopReason.EVENT and br.stop.reason is not StopReason.FEASIBILITY_EDGE:
             return Path(parameter, tuple(points), tuple(transitions), br.stop)
@@ -140,12 +140,15 @@ def follow(start: State, parameter: ParameterName, targets=(), *, branch: Branch
         for scale in (1.0, 1e-1, 1e-2, 1e-3):  # nearer when the event is close to an edge of the admissible loads
             p_next = _beyond(e.parameter, sense, remaining, scale)
             try:
-                after, old_energy = _stabilise(e.state, modes, parameter, p_next, with_reference=True)
+                after, old_energy = _stabilise(e.state, modes, parameter, p_next, with_reference=True,
+                                               switched=_switched_branches(e, modes, parameter, p_next, options))
                 break
             except SolverError as err:
                 failure = err
         if after is None:
-            raise failure
+            return Path(parameter, tuple(points), tuple(transitions),
+                        Stop(StopReason.UNRESOLVED, f"{e.kind} at {parameter} = {e.parameter:.10g} (index {e.index_before} -> {e.index_after}): "
+                             f"{failure}", e.parameter))
         moved = float(np.max(np.abs(after.x - e.state.x)))
         # energy released: the old branch's energy at the same load (if it still exists there) minus the new one
         released = (old_energy - after.energy) if old_energy is not None else None
@@ -187,19 +190,63 @@ def _beyond(value: float, sense: float, remaining: list[float], scale: float = 1
     return p_next
 
 
+NEAR_ZERO = 1e-3  # eigenvalues this close to zero at a located event are critical too (a pair split by rounding)
+
+
 def _modes(event: Event) -> list[np.ndarray]:
-    """Kick directions at an event: each critical mode and, for a double crossing, their sum and difference."""
+    """Kick directions at an event: each critical mode (the crossing ones, and any other eigenvalue within
+    :data:`NEAR_ZERO` of zero: a pair of a two-dimensional representation, split slightly) and, for two, their
+    sum and difference (the branches of the two isotropy subgroups)."""
     try:
-        crit = critical_modes(event, max(event.crossing, 1))
+        spec = event.state.spectrum(max(event.crossing, 1) + 3)
     except SolverError:
         return []
-    out = [crit[:, k] for k in range(crit.shape[1])]
+    order = np.argsort(np.abs(spec.eigenvalues))
+    k = max(max(event.crossing, 1), int(np.sum(np.abs(spec.eigenvalues) < NEAR_ZERO)))
+    crit = spec.modes[:, order[:k]]
+    out = [crit[:, j] for j in range(crit.shape[1])]
     if crit.shape[1] == 2:
         out += [crit[:, 0] + crit[:, 1], crit[:, 0] - crit[:, 1]]
     return out
 
 
-def _stabilise(near: State, modes: list[np.ndarray], parameter: ParameterName, value: float, with_reference: bool = False):
+def _switched_branches(event: Event, modes: list[np.ndarray], parameter: ParameterName, value: float,
+                       options: ContinuationOptions) -> list[State]:
+    """Stable states at ``parameter = value`` on the branches through a bifurcation: branch switching along each
+    critical mode (both signs), then continuation along the new branch to ``value``.  Where the new branch is
+    supercritical this is the continuous path; the energy landscape there is too flat for a descent."""
+    if event.kind != "bifurcation":
+        return []
+    out: list[State] = []
+    pr = event.state.problem
+    opts = replace(options, targets=(value,), stop_at=frozenset({"fold", "bifurcation", "contact_vanishes", "free_arc_vanishes",
+                                                                 "feasibility_edge"}), max_points=60)
+    for m in modes:
+        for sign in (1.0, -1.0):
+            for eps in (1e-3, 1e-2):
+                try:
+                    first = switch_branch(pr, event, parameter, m, eps=eps, sign=sign, options=options)
+                except SolverError:
+                    continue
+                if first.index != 0:
+                    continue
+                if abs(first.parameter - value) <= 1e-14 * max(1.0, abs(value)):
+                    out.append(first.state)
+                    break
+                br = continuation(pr, first.state, parameter, opts, direction=1.0 if value > first.parameter else -1.0)
+                if br.stop.reason is StopReason.REACHED and br.targets and br.targets[-1].index == 0:
+                    out.append(br.targets[-1].state)
+                    break
+            if out and len(modes) == 1:
+                return out  # a simple pitchfork: the mirror branch has the same energy
+    if not out and len(modes) > 1:
+        # a pair: the branches may leave along any combination; descents from the combinations decide below
+        return out
+    return out
+
+
+def _stabilise(near: State, modes: list[np.ndarray], parameter: ParameterName, value: float, with_reference: bool = False,
+               switched: list[State] | None = None):
     """The stable state at ``parameter = value`` that a sample at ``near`` goes to.
 
     Candidates: Newton from ``near`` itself, then, along each critical mode and its opposite, Newton from
@@ -210,7 +257,8 @@ def _stabilise(near: State, modes: list[np.ndarray], parameter: ParameterName, v
     at = near.with_parameters(near.parameters.with_value(parameter, value))
     pr = near.problem
     n = pr.n_x + pr.n_q
-    candidates: list[State] = []
+    candidates: list[State] = list(switched or [])
+    tried = degenerate = 0
 
     def newton_from(z) -> State | None:
         try:
@@ -228,7 +276,7 @@ def _stabilise(near: State, modes: list[np.ndarray], parameter: ParameterName, v
             reference = continued.energy  # the followed branch goes on, unstable
     except SolverError:
         pass
-    for m in modes:
+    for m in ([] if candidates else modes):  # kicks only where branch switching found nothing
         m = m / max(float(np.max(np.abs(m))), 1e-300)
         for sign in (1.0, -1.0):
             found = None
@@ -241,9 +289,11 @@ def _stabilise(near: State, modes: list[np.ndarray], parameter: ParameterName, v
                 if found is not None:
                     break
             if found is None:
+                tried += 1
                 try:
                     found = descend(at, sign * m, 2e-2)
-                except SolverError:
+                except SolverError as err:
+                    degenerate += "piece length" in str(err)
                     found = None
             if found is not None:
                 candidates.append(found)
@@ -253,7 +303,9 @@ def _stabilise(near: State, modes: list[np.ndarray], parameter: ParameterName, v
         except SolverError:
             pass
     if not candidates:
-        raise SolverError(f"no stable state found at {parameter} = {value:.10g} near the event", state=near)
+        why = "; every descent from the critical modes ends where a piece's length reaches zero: the stable state beyond has " \
+              "another contact graph (a contact detaches or a free arc closes)" if degenerate and degenerate == tried else ""
+        raise SolverError(f"no stable state found at {parameter} = {value:.10g} near the event{why}", state=near)
     scale = max(1.0, abs(near.energy))
     continuous = [s for s in candidates if float(np.max(np.abs(s.x - near.x))) < 0.1 and abs(s.energy - near.energy) < 1e-3 * scale]
     pool = continuous or candidates

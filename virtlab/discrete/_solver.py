@@ -275,21 +275,29 @@ class DiscreteSolver:
             # at R0 and in compression the dp = 0 cell is (close to) the rounded polygon, the largest area that
             # fits: the constraints are nearly degenerate there.  Change the area at a spacing in tension.
             edge = feasibility_limit(scene)
-            r_start = max(r0 + 0.3 * (r_fail - r0), edge + 0.3 * (min(r_fail, 2.0) - edge))
+            r_start = edge + 0.3 * (min(r_fail, 2.0) - edge)
         r_top = r_fail if self.initial_shape == "analytic" else min(r_fail, 2.0)
         r_start = min(max(r_start, r_min + 1e-3 * (r_top - r_min)), r_top * (1 - 1e-3))
         state = lattice_start(lat, w, r_start, order, cells_per_period=self.cells_per_period, initial_shape=self.initial_shape, tol=self.tolerance)
         if scene.reduced_volume is not None:
             state = with_area(state)
             v0 = state.parameters.volume
-            # the homotopy in v at fixed R: the states on the way are not reported, so their bifurcations are not located
-            opts = replace(self._options(), targets=(scene.reduced_volume,), max_pressure=None, detect_bifurcation=False, max_step=0.2)
-            br = continuation(state.problem, state, "volume", opts, direction=1.0 if scene.reduced_volume > v0 else -1.0)
-            if br.stop.reason is not StopReason.REACHED:
+            v = scene.reduced_volume
+            if self.branch == "symmetric":
+                # the homotopy in v at fixed R along the symmetric branch: its bifurcations are not located (not reported)
+                opts = replace(self._options(), targets=(v,), max_pressure=None, detect_bifurcation=False, max_step=0.2)
+                br = continuation(state.problem, state, "volume", opts, direction=1.0 if v > v0 else -1.0)
+                reached, where, last = br.stop.reason is StopReason.REACHED, br.stop, br.last.state
+            else:
+                # the area is changed as a sample would take it: keeping the state stable (the dp = 0 cell is a minimum)
+                path = follow(state, "volume", (v,), options=replace(self._options(), max_pressure=None, max_step=0.2))
+                reached, where = path.stop.reason is StopReason.REACHED, path.stop
+                last = path.targets[-1].state if reached else (path.points[-1].state if path.points else state)
+            if not reached:
                 raise SolverError(
-                    f"area pi v = {math.pi * scene.reduced_volume:.6g} not reached at R = {r_start:.6g} (the continuation in v "
-                    f"{br.stop.reason.value} at v = {br.stop.parameter:.6g}): " + feasibility_hint(scene, r_start), state=br.last.state)
-            state = br.last.state
+                    f"area pi v = {math.pi * v:.6g} not reached at R = {r_start:.6g} (the continuation in v "
+                    f"{where.reason.value} at v = {where.parameter:.6g}: {where.message})", state=last)
+            state = last
         return state
 
     def _scenario(self, scene: Scene) -> _Scenario:
@@ -380,6 +388,10 @@ class DiscreteSolver:
                     continue  # F decreasing through zero: an energy maximum in R
                 candidates.append(self._root(lo.state, hi.state))
         if not candidates:
+            lowest = min((bp for path in paths for bp in path.points), key=lambda bp: bp.parameter)
+            if scene.reduced_volume is not None and lowest.state.force("spacing") > 0 and (self.branch == "symmetric" or lowest.index == 0):
+                # E rises with R everywhere: unloaded, the sample contracts onto its feasibility edge (a hard wall)
+                return lowest.state
             raise SolverError(
                 f"no force-free spacing on the {scene.lattice.name} lattice at omega = {scene.adhesion:g}, v = {scene.reduced_volume}: "
                 "F = dE/dR keeps one sign along the followed path between the feasibility edge and failure")
@@ -445,6 +457,9 @@ class DiscreteSolver:
                 except SolverError:
                     k_minus = None
             reasons = []
+            if abs(ref.force("spacing")) > 1e-6 * max(1.0, abs(ref.stiffness("spacing"))):
+                reasons.append(f"no force-free state: F = dE/dR > 0 from the feasibility edge to failure, so the unloaded sample sits on the "
+                               f"edge (R0 here is the stable state nearest to it, F = {ref.force('spacing') / cells:.4g})")
             if ref.index != 0:
                 reasons.append(f"the force-free state is unstable (index {ref.index})")
             if (r0 - lo) < STRAIN_TOLERANCE * r0:
@@ -469,8 +484,16 @@ class DiscreteSolver:
         states, transitions = self._along(sc, regular)
         rows = [_row(s, self.stability) for s in states]
         if reaches:
-            rows.append(_failure_row(sc.failure_last if not states or states[-1].parameters.spacing <= sc.failure_last.parameters.spacing
-                                     else states[-1], r_fail))
+            # on from the last load to pull-off along the same path: the transitions in between, and the failure
+            # state of this loading history (not of another path)
+            last_state, last_r = sc.failure_last, r_fail
+            if states:
+                tail = follow(states[-1], "spacing", (), branch=self.branch, direction=1.0, options=self._options())
+                transitions += [t for t in tail.transitions if t.kind in ("bifurcation", "fold")]
+                gone = [t for t in tail.transitions if t.kind == "contact_vanishes"]
+                if gone:
+                    last_state, last_r = gone[0].before, gone[0].parameter
+            rows.append(_failure_row(last_state, last_r))
         table = _table(rows)
         cells = sc.reference.problem.cell_count
         events = tuple(_event(t, cells) for t in transitions)

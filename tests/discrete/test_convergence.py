@@ -1,9 +1,9 @@
 """The discrete solver converges spectrally to the exact analytic cell at dp = 0 (paper Sec. III).
 
-Reference: ``virtlab.analytic`` (exact to ~1e-15, itself checked against mpmath in
-test_analytic_cell.py).  Energies are compared relative to ``max(|E|, kappa)``: E passes
-through zero (at omega = 4 the chain cell has E ~ 0.01), where a plain relative error
-measures nothing but rounding.
+Reference: ``virtlab.analytic`` (exact to ~1e-15, itself checked against mpmath in test_analytic_cell.py). The
+discrete solver follows the symmetric branch here (``branch="symmetric"``), the one the analytic cell
+describes.  Energies are compared relative to ``max(|E|, kappa)``: E passes through zero (at omega = 4 the
+chain cell has E ~ 0.01), where a plain relative error measures nothing but rounding.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from virtlab import analytic
-from virtlab.discrete import DiscreteSolver
+from virtlab.discrete import DiscreteSolver, contact_straightness
 from virtlab.scene import Scene
 
 OMEGA = 4.0
@@ -30,7 +30,7 @@ def _spacings(lattice: str, omega: float = OMEGA) -> np.ndarray:
 def _errors(lattice: str, nodes: int, spacings: np.ndarray, omega: float = OMEGA) -> dict[str, float]:
     scene = Scene(lattice, omega)
     ref = analytic.states_at_spacing(lattice, omega, spacings)
-    got = DiscreteSolver(nodes, tolerance=1e-11, stability=False).relax(scene, spacings)
+    got = DiscreteSolver(nodes, tolerance=1e-11, stability=False, branch="symmetric").relax(scene, spacings)
     return {
         "energy": float(np.max(np.abs(got.energy - ref.energy) / np.maximum(np.abs(ref.energy), 1.0))),
         "force": float(np.max(np.abs(got.force - ref.force))),
@@ -68,10 +68,9 @@ def test_convergence_in_the_number_of_nodes_is_spectral(lattice):
 @pytest.mark.parametrize("lattice", LATTICES)
 def test_free_contacts_come_out_straight_at_zero_pressure(lattice):
     """The paper's Surface Evolver check (Sec. IV.C): without an area constraint the contacts are straight."""
-    state = DiscreteSolver(33).relax_states(Scene(lattice, OMEGA), _spacings(lattice)[[0, 3]])
-    for s in state:
-        assert s.contact_straightness < 1e-12
-        assert s.min_eigenvalue is not None and np.isfinite(s.min_eigenvalue)
+    states = DiscreteSolver(33, branch="symmetric").relax_states(Scene(lattice, OMEGA), _spacings(lattice)[[0, 3]])
+    for s in states:
+        assert contact_straightness(s) < 1e-12
 
 
 @pytest.mark.parametrize("lattice", LATTICES)
@@ -83,6 +82,7 @@ def test_equilibrium_and_failure_match_the_analytic_cell(lattice):
     assert abs(eq.force[0]) < 1e-11
     assert abs(eq.stiffness[0] - ref.stiffness[0]) < 1e-8 * ref.stiffness[0]
     assert abs(eq.height_slope[0] - ref.height_slope[0]) < 1e-7
+    assert eq.index[0] == 0 and eq.min_eigenvalue[0] > 0.0  # the unloaded symmetric cell is stable
     fail, ref = solver.failure(scene), analytic.failure(lattice, OMEGA)
     assert abs(fail.spacing[0] - ref.spacing[0]) < 1e-9
     assert abs(fail.energy[0] - ref.energy[0]) < 1e-9
@@ -90,14 +90,8 @@ def test_equilibrium_and_failure_match_the_analytic_cell(lattice):
     assert fail.contact_length[0] == 0.0
 
 
-@pytest.mark.parametrize("lattice", LATTICES)
-def test_stable_branch_has_positive_constrained_eigenvalue_at_equilibrium(lattice):
-    st = DiscreteSolver(25).equilibrium(Scene(lattice, OMEGA))
-    assert st.min_eigenvalue[0] > 0.0
-
-
 def test_outline_is_closed_centred_and_of_perimeter_two_pi():
-    out = DiscreteSolver(33).outline(Scene("square", OMEGA), 1.8, points_per_piece=200)
+    out = DiscreteSolver(33, branch="symmetric").outline(Scene("square", OMEGA), 1.8, points_per_piece=200)
     assert np.allclose(out[0], out[-1])
     seg = np.linalg.norm(np.diff(out, axis=0), axis=1).sum()
     assert abs(seg - 2 * np.pi) < 1e-4
