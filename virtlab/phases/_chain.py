@@ -261,7 +261,7 @@ def chain_phases(volume: float, adhesion: float, *, order: int = 16, staircase_s
     # the rest of the D2 branch (saddles) towards R_s
     rest = continuation(pr, br.last.state, "spacing", replace(OPTIONS, step=2e-3, max_step=1e-2, max_points=saddle_points + 1,
                                                               targets=(r_s,), detect_bifurcation=False), direction=-1.0)
-    symmetric_saddle = [bp for bp in rest.points[1:] if bp.state.index > 0]
+    symmetric_saddle = [replace(bp, index=bp.state.index) for bp in rest.points[1:] if bp.state.index > 0]
     # zig-zag below R_z
     zz = switch_branch(pr, z_event, "spacing", eps=1e-2)
     zigzag = [zz]
