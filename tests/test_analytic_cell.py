@@ -290,7 +290,7 @@ def test_bulk_modulus(lattice, omega):
 @functools.lru_cache(maxsize=None)
 def _summary(lattice, omega):
     solver, scene = AnalyticSolver(), Scene(lattice, omega)
-    return measure.summarize(get_lattice(lattice), omega, solver.equilibrium(scene), solver.failure(scene))
+    return measure.summarize(get_lattice(lattice), omega, solver.reference(scene), solver.failure(scene))
 
 
 @pytest.mark.parametrize("omega", OMEGAS)

@@ -30,7 +30,7 @@ from .. import __version__
 from ..measure import SUMMARY_COLUMNS
 
 STORE_NAME = "study.sqlite"
-_TEXT_COLUMNS = {"lattice", "failure_point"}
+_TEXT_COLUMNS = {"lattice", "failure_point", "stable", "modulus_note"}
 POINT_COLUMNS = ("point", "key", "status", "error", "run_count", "wall_time", "finished_at", "worker")
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS points (
