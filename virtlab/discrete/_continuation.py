@@ -17,6 +17,8 @@ compared with the previous one, as BifurcationKit does:
   crossing (two for a pair of a two-dimensional representation of D4 or D6, which a determinant's sign
   would miss);
 * a contact's (or a free arc's) length reaches zero: **contact_vanishes** / **free_arc_vanishes**;
+* two free arcs of different cells touch (their signed distance, :func:`._topology.closest_approaches`,
+  reaches zero; watched for finite clusters, or when asked): **contact_forms**;
 * the constraints lose their qualification (length and area gradients parallel at the feasibility edge):
   **feasibility_edge**.
 
@@ -38,8 +40,9 @@ from ..errors import SolverError
 from ._linalg import lu_solver
 from ._problem import ParameterName, Problem, State
 from ._threads import one_thread
+from ._topology import Approach, closest_approaches
 
-EventKind = Literal["fold", "bifurcation", "contact_vanishes", "free_arc_vanishes", "feasibility_edge"]
+EventKind = Literal["fold", "bifurcation", "contact_vanishes", "free_arc_vanishes", "contact_forms", "feasibility_edge"]
 
 
 class StopReason(enum.Enum):
@@ -53,6 +56,7 @@ class StopReason(enum.Enum):
     FEASIBILITY_EDGE = "met the feasibility edge"
     BEHIND = "the targets lie behind the start"
     UNRESOLVED = "met an event past which no stable state was found on this contact graph"
+    SEPARATED = "the cluster came apart (a cell has no contact left)"
 
 
 @dataclass(frozen=True)
@@ -94,6 +98,7 @@ class Event:
     crossing: int = 0  # eigenvalues crossing zero (bifurcation, fold)
     piece: int | None = None  # the vanishing piece
     tangent: np.ndarray | None = field(default=None, repr=False)  # for a bifurcation: the tangent the branch arrived with
+    approach: Approach | None = None  # for contact_forms: where the two free arcs touch
 
     @property
     def energy(self) -> float:
@@ -143,6 +148,8 @@ class ContinuationOptions:
     max_pressure: float | None = 1e3  # |dp| beyond this: the feasibility edge (constraint qualification fails)
     bounds: tuple[float, float] = (-math.inf, math.inf)
     targets: tuple[float, ...] = ()  # parameter values landed on exactly, in the order of travel
+    watch_contacts: bool | None = None  # look for free arcs that touch (None: for finite clusters only)
+    contact_reach: float = 0.25  # arcs closer than this are measured precisely
 
 
 class _Walker:
@@ -298,6 +305,7 @@ def continuation(problem: Problem, start: State, parameter: ParameterName, optio
     current = points[0]
     ds = opts.step
     distance_limit = opts.corrector_distance
+    watch = problem.geometry is None if opts.watch_contacts is None else bool(opts.watch_contacts)
 
     def stop(reason: StopReason, message: str, event: Event | None = None) -> Branch:
         return Branch(parameter, tuple(points), tuple(events), Stop(reason, message, current.parameter), event)
@@ -374,6 +382,16 @@ def continuation(problem: Problem, start: State, parameter: ParameterName, optio
                 return stop(StopReason.FEASIBILITY_EDGE,
                             f"feasibility edge near {parameter} = {new.parameter:.10g}: |dp| = {np.max(np.abs(new.state.pressure_differences)):.3g}, "
                             "the length and area constraints become degenerate", ev)
+        # free arcs that have come into contact between current and new (the new point would overlap)
+        if watch:
+            approach = _least_approach(new.state, opts)
+            if approach is not None and approach.distance < 0:
+                event = _locate_touch(walk, current, new)
+                events.append(event)
+                points.append(walk.point(event.state, t0))
+                current = points[-1]
+                return stop(StopReason.EVENT, f"contact forms between cells {event.approach.cell_a} and {event.approach.cell_b} at "
+                            f"{parameter} = {event.parameter:.10g}", event)
         # folds and bifurcations between current and new
         found = _located_events(walk, current, new)
         events.extend(found)
@@ -431,6 +449,56 @@ def _vanishing(walk: _Walker, current: BranchPoint, previous: BranchPoint | None
         if abs(p - p1) <= 2 * abs(p_zero - p1) + 1e-14:  # keep only a sane correction of the linear estimate
             p_zero = p
     return Event(kind, float(p_zero), current.state, current.index, current.index, 0, piece, current.tangent)
+
+
+def _least_approach(state: State, options: ContinuationOptions) -> Approach | None:
+    found = closest_approaches(state, options.contact_reach)
+    return found[0] if found else None
+
+
+def _locate_touch(walk: _Walker, a: BranchPoint, b: BranchPoint, iterations: int = 60) -> Event:
+    """Where the least signed distance between free arcs reaches zero between a (apart) and b (overlapping).
+
+    Regula falsi (Illinois) on the distance along the chord-normal states of :func:`_secant_state`, until
+    the parameter bracket is below the event tolerance or the distance below 1e-10; the event's state is
+    the last one found with the arcs apart (distance >= 0), its parameter the root.
+    """
+    opts = walk.options
+    lo, hi = 0.0, 1.0
+    d_lo = _least_approach(a.state, opts)
+    d_lo = d_lo.distance if d_lo is not None else opts.contact_reach
+    d_hi = _least_approach(b.state, opts).distance
+    lo_state, lo_app = a.state, _least_approach(a.state, opts)
+    hi_param = b.parameter
+    true_lo, true_hi = d_lo, d_hi
+    side = 0
+    for _ in range(iterations):
+        if abs(hi_param - lo_state.parameters.value(walk.parameter)) <= opts.event_tolerance or abs(d_lo) <= 1e-10:
+            break
+        mid = lo + (hi - lo) * d_lo / (d_lo - d_hi)
+        mid = min(max(mid, lo + 1e-3 * (hi - lo)), hi - 1e-3 * (hi - lo))
+        try:
+            st = _secant_state(walk, a, b, mid)
+        except SolverError:
+            mid = 0.5 * (lo + hi)
+            st = _secant_state(walk, a, b, mid)
+        app = _least_approach(st, opts)
+        d = app.distance if app is not None else opts.contact_reach
+        if d >= 0:
+            lo, d_lo, lo_state, lo_app, true_lo = mid, d, st, app, d
+            if side == 1:
+                d_hi *= 0.5
+            side = 1
+        else:
+            hi, d_hi, hi_param, true_hi = mid, d, st.parameters.value(walk.parameter), d
+            if side == -1:
+                d_lo *= 0.5
+            side = -1
+    p_lo = lo_state.parameters.value(walk.parameter)
+    # the root by linear interpolation in the bracket (the distance is smooth through zero)
+    where = p_lo + (hi_param - p_lo) * (true_lo / (true_lo - true_hi)) if true_lo != true_hi else p_lo
+    index = a.index if not walk.options.detect_bifurcation else lo_state.index
+    return Event("contact_forms", float(where), lo_state, a.index, index, 0, None, a.tangent, lo_app)
 
 
 def _located_events(walk: _Walker, a: BranchPoint, b: BranchPoint) -> list[Event]:

@@ -9,7 +9,10 @@ schedule) and, with ``branch="stable"``, keeps the state a minimum:
   staircase, the rhombus, ...), a subcritical one a *jump*;
 * where the branch ends at a **fold** (it turns back in the load), the state *jumps* to the stable state
   that exists beyond it (the energy released is reported);
-* a vanishing contact (pull-off) or the feasibility edge ends the path.
+* a vanishing contact (pull-off) or the feasibility edge ends the path; with ``topology="free"`` a contact
+  whose length reaches zero **detaches** and two free arcs that touch **attach** (:mod:`._topology`): the
+  state is carried over to the new contact graph, relaxed to the stable state there, and followed on.  A
+  cell left with no contact ends the path (the cluster has come apart).
 
 ``branch="symmetric"`` follows the branch of the start through its bifurcations, unstable or not (the
 index of every state says which), and stops where it folds back.  Every transition is a typed
@@ -37,8 +40,10 @@ from ._continuation import (
 from ._descent import descend
 from ._problem import ParameterName, State
 from ._threads import one_thread
+from ._topology import attach, detach, least_gap, topology_of
 
 BranchChoice = Literal["stable", "symmetric"]
+TopologyChoice = Literal["fixed", "free"]
 Action = Literal["switched", "jumped", "followed", "stopped", "descended"]
 
 
@@ -46,7 +51,7 @@ Action = Literal["switched", "jumped", "followed", "stopped", "descended"]
 class Transition:
     """A special point met along a followed path and what the path did there."""
 
-    kind: Literal["bifurcation", "fold", "contact_vanishes", "free_arc_vanishes", "feasibility_edge", "unstable_start"]
+    kind: Literal["bifurcation", "fold", "contact_vanishes", "free_arc_vanishes", "contact_forms", "feasibility_edge", "unstable_start"]
     action: Action
     parameter: float  # where the event is located
     energy_before: float  # at the event, on the followed branch
@@ -58,6 +63,8 @@ class Transition:
     after: State | None = None
     parameter_after: float | None = None  # the load just past the event where the path resumes
     released: float | None = None  # old branch's energy minus the new one at ``parameter_after`` (None: no old branch there)
+    cells: tuple[int, int] | None = None  # the two cells of a contact that detached or formed
+    graph: str | None = None  # the contact graph after a topology change (cell pairs)
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,13 +81,17 @@ class Path:
         return tuple(bp for bp in self.points if bp.target)
 
 
-_STOP_EVENTS = frozenset({"fold", "bifurcation", "contact_vanishes", "free_arc_vanishes", "feasibility_edge"})
+_STOP_EVENTS = frozenset({"fold", "bifurcation", "contact_vanishes", "free_arc_vanishes", "contact_forms", "feasibility_edge"})
+_TOPOLOGY_EVENTS = frozenset({"contact_vanishes", "contact_forms"})
 
 
 @one_thread
 def follow(start: State, parameter: ParameterName, targets=(), *, branch: BranchChoice = "stable", direction: float | None = None,
-           options: ContinuationOptions = ContinuationOptions(), max_segments: int = 60) -> Path:
-    """Follow ``start`` in ``parameter`` through ``targets`` (monotone), keeping it stable if asked."""
+           options: ContinuationOptions = ContinuationOptions(), max_segments: int = 60, topology: TopologyChoice = "fixed") -> Path:
+    """Follow ``start`` in ``parameter`` through ``targets`` (monotone), keeping it stable if asked.
+
+    ``topology="free"``: contacts detach and attach on the way (finite clusters; see the module docstring).
+    """
     targets = [float(t) for t in targets]
     p0 = start.parameters.value(parameter)
     if direction is None:
@@ -97,7 +108,7 @@ def follow(start: State, parameter: ParameterName, targets=(), *, branch: Branch
                                       state.energy - stable.energy))
         state = stable
     remaining = list(targets)
-    stop_events = _STOP_EVENTS if branch == "stable" else frozenset({"contact_vanishes", "free_arc_vanishes", "feasibility_edge"})
+    stop_events = _STOP_EVENTS if branch == "stable" else frozenset({"contact_vanishes", "free_arc_vanishes", "contact_forms", "feasibility_edge"})
     for _ in range(max_segments):
         opts = replace(options, targets=tuple(remaining), stop_at=stop_events)
         br = continuation(state.problem, state, parameter, opts, direction=sense)
@@ -124,7 +135,28 @@ def follow(start: State, parameter: ParameterName, targets=(), *, branch: Branch
         if br.stop.reason is not StopReason.EVENT and br.stop.reason is not StopReason.FEASIBILITY_EDGE:
             return Path(parameter, tuple(points), tuple(transitions), br.stop)
         e = br.stopped_at
-        if e.kind in ("contact_vanishes", "free_arc_vanishes", "feasibility_edge"):
+        if topology == "free" and e.kind in _TOPOLOGY_EVENTS:
+            if points and e.kind == "contact_forms" and not points[-1].target:
+                points.pop()  # the located touching state: the path goes on from the relaxed state on the new graph
+            outcome = _change_topology(e, parameter, sense, remaining)
+            if isinstance(outcome, Stop):
+                transitions.append(Transition(e.kind, "stopped", e.parameter, e.energy, None, e.index_before, e.index_before, 0, e.state,
+                                              cells=_event_cells(e)))
+                return Path(parameter, tuple(points), tuple(transitions), outcome)
+            after, p_next, released = outcome
+            moved = _shape_change(e.state, after)
+            continuous = moved < 0.05 and abs(released) < 1e-6 * max(1.0, abs(e.energy))
+            transitions.append(Transition(e.kind, "switched" if continuous else "jumped", e.parameter, e.energy, after.energy, e.index_before,
+                                          after.index, 0, e.state, after, p_next, released, _event_cells(e),
+                                          topology_of(after.problem.cluster).describe()))
+            state = after
+            if remaining and abs(p_next - remaining[0]) <= 1e-14 * max(1.0, abs(p_next)):
+                points.append(BranchPoint(after, np.zeros(len(after.z) + 1), p_next, after.index, True))
+                remaining.pop(0)
+                if not remaining:
+                    return Path(parameter, tuple(points), tuple(transitions), Stop(StopReason.REACHED, f"reached {parameter} = {p_next:.10g}", p_next))
+            continue
+        if e.kind in ("contact_vanishes", "free_arc_vanishes", "contact_forms", "feasibility_edge"):
             transitions.append(Transition(e.kind, "stopped", e.parameter, e.energy, None, e.index_before, e.index_after, e.crossing, e.state))
             return Path(parameter, tuple(points), tuple(transitions), br.stop)
         if branch == "symmetric":
@@ -166,6 +198,77 @@ def follow(start: State, parameter: ParameterName, targets=(), *, branch: Branch
 
 
 BEYOND = 1e-5  # how far past an event (relative) the stable state is looked for
+
+
+def _event_cells(e: Event) -> tuple[int, int] | None:
+    if e.kind == "contact_forms" and e.approach is not None:
+        return (e.approach.cell_a, e.approach.cell_b)
+    if e.kind == "contact_vanishes" and e.piece is not None:
+        top = topology_of(e.state.problem.cluster)
+        return top.contacts[e.piece].cells
+    return None
+
+
+def _shape_change(before: State, after: State) -> float:
+    """How far the cells moved: the largest change of a cell's centroid (graphs differ, so not of x)."""
+    from ._geometry import centroids
+
+    return float(np.max(np.linalg.norm(centroids(before, 16) - centroids(after, 16), axis=1)))
+
+
+TOUCHING = 1e-7  # arcs this close at a located touching event touch too (a symmetric cluster touches in several places at once)
+
+
+def _attach_all(state: State, first) -> State:
+    """Attach at ``first`` and at every other place where free arcs touch at the same load (to TOUCHING)."""
+    from ._topology import closest_approaches
+
+    carried = attach(state, first)
+    for _ in range(64):
+        more = [a for a in closest_approaches(carried, 10 * TOUCHING) if a.distance < TOUCHING]
+        if not more:
+            return carried
+        carried = attach(carried, more[0])
+    return carried
+
+
+def _change_topology(e: Event, parameter: ParameterName, sense: float, remaining: list[float]):
+    """The stable state on the new contact graph just past a topology event, or a :class:`Stop` saying why not.
+
+    Returns ``(state, parameter value, energy released)``; the energy released is the old graph's energy at
+    the event minus the new state's (at a load a relative :data:`BEYOND` further on).
+    """
+    try:
+        carried = detach(e.state, e.piece) if e.kind == "contact_vanishes" else _attach_all(e.state, e.approach)
+    except SolverError as err:
+        reason = StopReason.SEPARATED if "come apart" in str(err) or "no contact left" in str(err) else StopReason.UNRESOLVED
+        return Stop(reason, f"{e.kind.replace('_', ' ')} at {parameter} = {e.parameter:.10g}: {err}", e.parameter)
+    failure = None
+    for scale in (1.0, 1e-1, 1e-2):
+        p_next = _beyond(e.parameter, sense, remaining, scale)
+        at = carried.with_parameters(carried.parameters.with_value(parameter, p_next))
+        candidates = []
+        if e.kind == "contact_vanishes":
+            try:
+                s = at.problem.solve(at.z, at.parameters, max_iter=20)
+                if s.index == 0:
+                    candidates.append(s)
+            except SolverError as err:
+                failure = err
+        if not candidates:
+            try:
+                candidates.append(descend(at))
+            except SolverError as err:
+                failure = err
+        for s in candidates:
+            if least_gap(s) < -1e-9:
+                failure = SolverError("the relaxed state on the new contact graph has overlapping cells")
+                continue
+            if np.min(s.piece_lengths) <= 0:
+                continue
+            return s, p_next, e.energy - s.energy
+    return Stop(StopReason.UNRESOLVED, f"{e.kind.replace('_', ' ')} at {parameter} = {e.parameter:.10g}: no stable state on the new contact "
+                f"graph ({failure})", e.parameter)
 
 
 def stabilised(state: State) -> State:

@@ -81,7 +81,7 @@ class Factor:
         self._matrix = matrix
         if self.sparse:
             try:
-                self._lu = spla.splu(sp.csc_matrix(matrix), permc_spec="MMD_AT_PLUS_A")
+                self._lu = spla.splu(sp.csc_matrix(matrix), permc_spec="COLAMD")
             except RuntimeError as exc:  # "Factor is exactly singular"
                 raise SolverError(f"singular KKT matrix ({exc})") from None
             self._inertia = None

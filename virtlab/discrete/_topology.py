@@ -1,0 +1,491 @@
+"""Contact graphs that change: a contact detaches where its length reaches zero, free arcs that touch attach.
+
+A :class:`Topology` is the contact graph behind a :class:`~._graph.Cluster` built by
+:func:`~._graph.glue`: the contacts (which two cells, with the periodic shifts of their two passages) and,
+per cell, the cyclic order of its contact passages; the free arcs are implied (one after each passage).
+Surgery happens on the topology and a state is carried over to the new graph piece by piece:
+
+* :func:`detach` removes a contact of (near) zero length; the free arcs on either side of it, for both
+  cells, become one free arc each (their tangent angles resampled along the arc length);
+* :func:`attach` adds a contact where two free arcs touch (:func:`closest_approaches`): each arc is split
+  around the touching point and a short contact piece (from the first cell's arc) joins the pieces.
+
+The carried-over state satisfies the constraints to the accuracy of the resampling; it is not an
+equilibrium of the new graph (a contact that has just formed zips open, one that has just detached lets
+the cells part), so the caller relaxes it (:func:`._descent.descend`, Newton).
+
+:func:`closest_approaches` finds, with a bounding-box broad phase and a polished narrow phase, the signed
+distances between free arcs of different cells (or periodic images) that share no junction: negative
+means one arc has crossed into the other cell.  :func:`overlap_depth_of` checks a whole state for
+interpenetrating cells (points of one outline inside another, by winding number).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from ..errors import SolverError
+from ._graph import Cluster, Traversal, glue
+from ._newton import initial_multipliers
+from ._problem import Problem, State
+from ._system import Layout, System
+
+Vector = tuple[float, float]
+_ZERO: Vector = (0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A contact piece between cell ``a`` (forward passage, shift ``shift_a``) and ``b`` (backward, ``shift_b``)."""
+
+    a: int
+    b: int
+    shift_a: Vector = _ZERO
+    shift_b: Vector = _ZERO
+
+    @property
+    def cells(self) -> tuple[int, int]:
+        return (self.a, self.b)
+
+
+@dataclass(frozen=True)
+class Topology:
+    """The contact graph: contacts and, per cell, its contact passages in counter-clockwise order."""
+
+    cells: int
+    contacts: tuple[Contact, ...]
+    orders: tuple[tuple[tuple[int, bool], ...], ...]  # per cell: (contact, reversed) in cyclic order
+    free_rotation: bool = True
+    height_direction: Vector = (0.0, 1.0)
+
+    def cluster(self) -> Cluster:
+        """The graph of pieces (contacts first, junctions ``2k, 2k + 1``; free arcs after each passage)."""
+        for c, order in enumerate(self.orders):
+            if not order:
+                raise SolverError(f"cell {c} has no contact: the cluster has come apart")
+        if not self.contacts:
+            raise SolverError("the cluster has no contact left")
+        trav = [[Traversal(k, rev, self.contacts[k].shift_b if rev else self.contacts[k].shift_a) for k, rev in order]
+                for order in self.orders]
+        return glue([(2 * k, 2 * k + 1) for k in range(len(self.contacts))], trav, free_rotation=self.free_rotation,
+                    height_direction=self.height_direction)
+
+    def free_piece(self, cell: int, position: int) -> int:
+        """The index, in :meth:`cluster`, of the free arc after the ``position``-th passage of ``cell``."""
+        return len(self.contacts) + sum(len(o) for o in self.orders[:cell]) + position
+
+    def free_arcs(self) -> list[tuple[int, int]]:
+        """(cell, position) of each free arc, in piece order after the contacts."""
+        return [(c, i) for c, o in enumerate(self.orders) for i in range(len(o))]
+
+    def neighbours(self) -> set[tuple[int, int]]:
+        return {tuple(sorted(c.cells)) for c in self.contacts}
+
+    def describe(self) -> str:
+        """A short label of the graph: the contacts as cell pairs."""
+        pairs = sorted(tuple(sorted(c.cells)) for c in self.contacts)
+        return " ".join(f"{a}-{b}" for a, b in pairs)
+
+
+def topology_of(cluster: Cluster) -> Topology:
+    """The topology of a glued cluster (contacts first, one free arc after each contact passage)."""
+    contacts = cluster.contacts
+    if contacts != tuple(range(len(contacts))):
+        raise ValueError("not a glued cluster: the contact pieces must come first")
+    forward: dict[int, tuple[int, Vector]] = {}
+    backward: dict[int, tuple[int, Vector]] = {}
+    orders = []
+    for c, cell in enumerate(cluster.cells):
+        order = []
+        for i, t in enumerate(cell):
+            if cluster.pieces[t.piece].kind == "contact":
+                (backward if t.reversed else forward)[t.piece] = (c, tuple(float(v) for v in t.shift))
+                order.append((t.piece, t.reversed))
+                nxt = cell[(i + 1) % len(cell)]
+                if cluster.pieces[nxt.piece].kind != "free":
+                    raise ValueError("not a glued cluster: a free arc must follow each contact passage")
+        orders.append(tuple(order))
+    out = []
+    for k in contacts:
+        p = cluster.pieces[k]
+        if (p.start, p.end) != (2 * k, 2 * k + 1) or p.start_shift != _ZERO or p.end_shift != _ZERO:
+            raise ValueError("not a glued cluster: contact k must run from junction 2k to 2k + 1")
+        (a, sa), (b, sb) = forward[k], backward[k]
+        out.append(Contact(a, b, sa, sb))
+    return Topology(len(cluster.cells), tuple(out), tuple(orders), cluster.free_rotation, cluster.height_direction)
+
+
+# -- carrying a state over ---------------------------------------------------------------------------------
+Segment = tuple[int, float, float]  # (old piece, u0, u1): a part of an old piece, traversed forward
+
+
+def _theta_at(state: State, piece: int, u: np.ndarray) -> np.ndarray:
+    sys = state.problem.system
+    return sys.spec.interpolation(u) @ state.x[state.problem.layout.theta(piece)]
+
+
+def _resample(state: State, segments: list[Segment], nodes: np.ndarray) -> tuple[np.ndarray, float]:
+    """Tangent angles at ``nodes`` (of [0, 1]) of the curve made of ``segments``, and its length."""
+    x, lay = state.x, state.problem.layout
+    lengths = np.array([x[lay.ell(p)] * (u1 - u0) for p, u0, u1 in segments])
+    total = float(lengths.sum())
+    if total <= 0:
+        raise SolverError("a carried-over piece has no length")
+    edges = np.concatenate([[0.0], np.cumsum(lengths)]) / total
+    out = np.empty(len(nodes))
+    offset = 0.0
+    previous_end = None
+    for k, (p, u0, u1) in enumerate(segments):
+        lo, hi = edges[k], edges[k + 1]
+        start = float(_theta_at(state, p, np.array([u0]))[0])
+        if previous_end is not None:
+            offset = 2.0 * math.pi * round((previous_end - start) / (2.0 * math.pi))
+        mask = (nodes >= lo) & (nodes <= hi) if k == len(segments) - 1 else (nodes >= lo) & (nodes < hi)
+        if hi > lo and np.any(mask):
+            local = u0 + (nodes[mask] - lo) / (hi - lo) * (u1 - u0)
+            out[mask] = _theta_at(state, p, local) + offset
+        previous_end = float(_theta_at(state, p, np.array([u1]))[0]) + offset
+    return out, total
+
+
+def _point(state: State, piece: int, u: float) -> np.ndarray:
+    return state.problem.system.positions(state.x, piece, _ZERO, state.lattice, np.array([u]))[0]
+
+
+def carry_over(state: State, topology: Topology, plans: dict[int, list[Segment]], junctions: dict[int, np.ndarray]) -> State:
+    """``state`` on the graph of ``topology``: each new piece from its old segments, each junction from its position.
+
+    Returns an (unsolved) state of a new :class:`Problem` with the same cells, loads, constraints and
+    geometry, the gauge pinned where the new junction 0 and first tangent are now, and least-squares
+    multipliers.
+    """
+    old = state.problem
+    cluster = topology.cluster()
+    order = old.order
+    lay_new = Layout(cluster, order, ())
+    nodes = old.system.spec.nodes
+    x = np.zeros(lay_new.size)
+    for p in range(len(cluster.pieces)):
+        theta, length = _resample(state, plans[p], nodes)
+        x[lay_new.theta(p)] = theta
+        x[lay_new.ell(p)] = length
+    for j in range(cluster.junctions):
+        x[lay_new.junction(j)] = junctions[j]
+    windings = System.tangent_offsets_from(cluster, order, x)
+    problem = Problem(cluster, order, windings=windings, gauge_point=x[lay_new.junction(0)].copy(),
+                      gauge_angle=float(x[lay_new.theta(0)][0]), geometry=old.geometry, cells=old.cells, area=old.area,
+                      free=old.free, adhesion_table=old.adhesion_table)
+    params = state.parameters
+    lam = initial_multipliers(problem, x, params)
+    return problem.state(problem.pack(x, lam, params), params)
+
+
+def detach(state: State, contact: int) -> State:
+    """The state with ``contact`` removed (its length near zero); both cells' arcs around it merged."""
+    cluster = state.problem.cluster
+    top = topology_of(cluster)
+    keep = [k for k in range(len(top.contacts)) if k != contact]
+    renumber = {k: i for i, k in enumerate(keep)}
+    new_orders, merged = [], []
+    for c, order in enumerate(top.orders):
+        kept_positions = [i for i, (k, _) in enumerate(order) if k != contact]
+        new_orders.append(tuple((renumber[order[i][0]], order[i][1]) for i in kept_positions))
+        arcs = []
+        for i in kept_positions:
+            segs = [(top.free_piece(c, i), 0.0, 1.0)]
+            j = (i + 1) % len(order)
+            while order[j][0] == contact:  # the arcs after the removed passages join this one
+                segs.append((top.free_piece(c, j), 0.0, 1.0))
+                j = (j + 1) % len(order)
+            arcs.append(segs)
+        merged.append(arcs)
+    new = Topology(top.cells, tuple(top.contacts[k] for k in keep), tuple(new_orders), top.free_rotation, top.height_direction)
+    x, lay = state.x, state.problem.layout
+    plans: dict[int, list[Segment]] = {}
+    junctions = {}
+    for i, k in enumerate(keep):
+        plans[i] = [(k, 0.0, 1.0)]
+        junctions[2 * i] = x[lay.junction(2 * k)].copy()
+        junctions[2 * i + 1] = x[lay.junction(2 * k + 1)].copy()
+    for c in range(new.cells):
+        for pos, segs in enumerate(merged[c]):
+            plans[new.free_piece(c, pos)] = segs
+    return carry_over(state, new, plans, junctions)
+
+
+# -- touching free arcs ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Approach:
+    """The closest approach of two free arcs: arc ``piece_a`` of ``cell_a`` at ``u_a`` and arc ``piece_b`` of
+    ``cell_b``, placed at ``offset`` (reference lattice units; zero in a finite cluster), at ``u_b``.
+
+    ``distance`` is signed: negative when the point of b lies inside a (the cells overlap there).
+    """
+
+    distance: float
+    cell_a: int
+    piece_a: int
+    u_a: float
+    cell_b: int
+    piece_b: int
+    u_b: float
+    offset: Vector = _ZERO
+
+
+def _piece_cells(cluster: Cluster) -> dict[int, int]:
+    out = {}
+    for c, cell in enumerate(cluster.cells):
+        for t in cell:
+            if cluster.pieces[t.piece].kind == "free":
+                out[t.piece] = c
+    return out
+
+
+def _offsets(state: State) -> list[np.ndarray]:
+    """Reference-lattice offsets of the copies to test against the frame (zero only, for a finite cluster)."""
+    pr = state.problem
+    if pr.geometry is None:
+        return [np.zeros(2)]
+    shifts = [np.subtract(p.end_shift, p.start_shift) for p in pr.cluster.pieces] + \
+             [np.asarray(t.shift, float) for c in pr.cluster.cells for t in c]
+    chain = all(abs(float(s[1])) < 1e-15 for s in shifts)
+    period = max([abs(float(s[0])) for s in shifts] + [1.0])
+    if chain:
+        return [np.array([k * period, 0.0]) for k in (-1, 0, 1)]
+    return [np.array([float(i), float(j)]) for i in (-1, 0, 1) for j in (-1, 0, 1)]
+
+
+def _shares_junction(pa, pb, offset) -> bool:
+    ends_a = [(pa.start, np.asarray(pa.start_shift)), (pa.end, np.asarray(pa.end_shift))]
+    ends_b = [(pb.start, np.asarray(pb.start_shift) + offset), (pb.end, np.asarray(pb.end_shift) + offset)]
+    return any(ja == jb and np.allclose(sa, sb) for ja, sa in ends_a for jb, sb in ends_b)
+
+
+def _sampled(state: State, pieces: list[int], samples: int) -> tuple[np.ndarray, np.ndarray]:
+    u = np.linspace(0.0, 1.0, samples)
+    sys, L = state.problem.system, state.lattice
+    return u, np.stack([sys.positions(state.x, p, _ZERO, L, u) for p in pieces])
+
+
+def closest_approaches(state: State, within: float = 0.25, samples: int | None = None, *, every: bool = False) -> list[Approach]:
+    """Closest approaches closer than ``within`` of free arcs of different cells (or images) sharing no junction.
+
+    Broad phase: bounding boxes of the sampled arcs, padded by ``within``.  Narrow phase: the closest pair of
+    samples, then the distance polished along arc a (for each u_a, the foot point on arc b by Newton; the
+    distance minimised over u_a by Brent's method), so that the distance is accurate to rounding even where
+    the arcs are nearly tangent.  Only the pairs that may be the closest are polished unless ``every``.
+    Sorted by signed distance, least first.
+    """
+    pr = state.problem
+    cluster = pr.cluster
+    owner = _piece_cells(cluster)
+    free = sorted(owner)
+    if not free:
+        return []
+    m = samples or max(24, 2 * pr.order)
+    u, pts = _sampled(state, free, m)
+    L = state.lattice
+    lo, hi = pts.min(axis=1), pts.max(axis=1)
+    ell = state.x[pr.system.EL]
+    rough = []
+    for off in _offsets(state):
+        shift = L @ off
+        blo, bhi = lo + shift, hi + shift
+        overlap = np.all((lo[:, None, :] - within <= bhi[None, :, :]) & (blo[None, :, :] - within <= hi[:, None, :]), axis=2)
+        zero = not np.any(off)
+        for ia, ib in zip(*np.nonzero(overlap)):
+            pa, pb = free[ia], free[ib]
+            ca, cb = owner[pa], owner[pb]
+            if zero and (ca == cb or pa >= pb):
+                continue  # a cell with itself (no self-contact in this model), or a pair already seen
+            if not zero and (pa > pb or (pa == pb and tuple(off) < (0.0, 0.0))):
+                continue  # the mirror pair (b in the frame, a at -offset) is the same approach
+            if _shares_junction(cluster.pieces[pa], cluster.pieces[pb], off):
+                continue
+            d = np.linalg.norm(pts[ia][:, None, :] - (pts[ib] + shift)[None, :, :], axis=2)
+            k = np.unravel_index(int(np.argmin(d)), d.shape)
+            # the sampled distance exceeds the true one by at most half a sample spacing of either arc
+            slack = 0.5 * max(ell[pa], ell[pb]) / (m - 1)
+            if d[k] - slack > within:
+                continue
+            rough.append((float(d[k]), slack, ca, pa, cb, pb, off, float(u[k[0]]), float(u[k[1]])))
+    if not rough:
+        return []
+    # a pair whose arcs cross into the other cell is overlapping, whatever the distance of its closest points
+    outlines: dict[int, np.ndarray] = {}
+    signed = []
+    for item in rough:
+        d, slack, ca, pa, cb, pb, off, ua, ub = item
+        depth = _penetration(state, outlines, ca, pts[free.index(pa)], cb, pts[free.index(pb)] + L @ off, L @ off)
+        signed.append((-depth if depth > 0 else d, slack, depth > 0, item))
+    least = min(v[0] for v in signed)
+    out = []
+    for value, slack, crossing, (d, _, ca, pa, cb, pb, off, ua, ub) in signed:
+        if crossing:
+            out.append(Approach(value, ca, pa, ua, cb, pb, ub, (float(off[0]), float(off[1]))))
+        elif every or d - slack <= max(least, 0.0):
+            out.append(_polished(state, ca, pa, cb, pb, off, ua, ub, 1.0 / (m - 1)))
+    return sorted(out, key=lambda a: a.distance)
+
+
+def _penetration(state: State, outlines: dict, ca: int, arc_a: np.ndarray, cb: int, arc_b: np.ndarray, shift_b: np.ndarray) -> float:
+    """How deep the sampled arc of b reaches into cell a, or a's into b (0 if neither): the largest distance of an
+    inside point to the other cell's outline (winding numbers on outlines of 64 points per piece)."""
+    from ._geometry import distance_to_polyline, outline, winding_numbers
+
+    for c in (ca, cb):
+        if c not in outlines:
+            outlines[c] = outline(state, c, 64)
+    depth = 0.0
+    for poly, pts in ((outlines[ca], arc_b[1:-1]), (outlines[cb] + shift_b, arc_a[1:-1])):
+        inside = np.abs(winding_numbers(poly, pts)) > 0.5
+        if np.any(inside):
+            depth = max(depth, float(np.max(distance_to_polyline(poly, pts[inside]))))
+    return depth
+
+
+def _polished(state: State, ca, pa, cb, pb, offset, ua, ub, h) -> Approach:
+    pr = state.problem
+    sys, lay, L = pr.system, pr.layout, state.lattice
+    spec = sys.spec
+    x = state.x
+    shift = L @ offset
+    theta_b = x[lay.theta(pb)]
+    ell_b = x[lay.ell(pb)]
+    dtheta_b = spec.differentiation @ theta_b
+
+    def point_a(u):
+        return sys.positions(x, pa, _ZERO, L, np.array([u]))[0]
+
+    def foot(p, w):
+        """The parameter of the point of b nearest ``p`` (Newton on (B(w) - p) . t_b(w) = 0, clipped to [0, 1])."""
+        for _ in range(20):
+            row = spec.interpolation(np.array([w]))[0]
+            th, dth = row @ theta_b, row @ dtheta_b
+            tb = np.array([math.cos(th), math.sin(th)])
+            f = sys.positions(x, pb, _ZERO, L, np.array([w]))[0] + shift - p
+            g = f @ tb
+            dg = ell_b + dth * (f @ np.array([-tb[1], tb[0]]))
+            if dg <= 0:
+                dg = ell_b
+            step = g / dg
+            w_new = min(1.0, max(0.0, w - step))
+            if abs(w_new - w) < 1e-15:
+                break
+            w = w_new
+        return w
+
+    state_w = [ub]
+
+    def distance(u):
+        p = point_a(u)
+        state_w[0] = foot(p, state_w[0])
+        q = sys.positions(x, pb, _ZERO, L, np.array([state_w[0]]))[0] + shift
+        return float(np.linalg.norm(q - p))
+
+    res = minimize_scalar(distance, bounds=(max(0.0, ua - h), min(1.0, ua + h)), method="bounded", options={"xatol": 1e-12})
+    u_best = float(res.x)
+    dist = distance(u_best)
+    w_best = state_w[0]
+    p = point_a(u_best)
+    q = sys.positions(x, pb, _ZERO, L, np.array([w_best]))[0] + shift
+    return Approach(dist, ca, pa, u_best, cb, pb, w_best, (float(offset[0]), float(offset[1])))
+
+
+def least_gap(state: State, within: float = 0.25) -> float:
+    """The least signed distance between free arcs that may touch (``within`` if none is that close)."""
+    found = closest_approaches(state, within)
+    return found[0].distance if found else within
+
+
+def attach(state: State, approach: Approach, half_length: float = 2e-3) -> State:
+    """The state with a new contact where two free arcs touch (``approach``): a short contact of length
+    ``2 half_length`` cut from arc a around the touching point, arc b split around its touching point."""
+    top = topology_of(state.problem.cluster)
+    owner_pos = {top.free_piece(c, i): (c, i) for c, i in top.free_arcs()}
+    (ca, ia), (cb, ib) = owner_pos[approach.piece_a], owner_pos[approach.piece_b]
+    lay = state.problem.layout
+    da = half_length / state.x[lay.ell(approach.piece_a)]
+    db = half_length / state.x[lay.ell(approach.piece_b)]
+    ua, ub = approach.u_a, approach.u_b
+    if ua - da <= 0 or ua + da >= 1 or ub - db <= 0 or ub + db >= 1:
+        raise SolverError(f"cells {ca} and {cb} touch at the end of a free arc: a contact would meet another one at a point "
+                          "(three cells at one point), which this model does not represent")
+    k = len(top.contacts)
+    neg = (-approach.offset[0], -approach.offset[1])
+    contacts = top.contacts + (Contact(ca, cb, _ZERO, neg if any(approach.offset) else _ZERO),)
+    orders = [list(o) for o in top.orders]
+    plans: dict[int, list[Segment]] = {}
+    # arc positions shift within a cell's order once the new passage is inserted
+    orders[ca].insert(ia + 1, (k, False))
+    ib_eff = ib + (1 if cb == ca and ib > ia else 0)
+    orders[cb].insert(ib_eff + 1, (k, True))
+    new = Topology(top.cells, contacts, tuple(tuple(o) for o in orders), top.free_rotation, top.height_direction)
+    x = state.x
+    junctions = {}
+    for j in range(k):
+        plans[j] = [(j, 0.0, 1.0)]
+        junctions[2 * j] = x[lay.junction(2 * j)].copy()
+        junctions[2 * j + 1] = x[lay.junction(2 * j + 1)].copy()
+    plans[k] = [(approach.piece_a, ua - da, ua + da)]
+    junctions[2 * k] = _point(state, approach.piece_a, ua - da)
+    junctions[2 * k + 1] = _point(state, approach.piece_a, ua + da)
+    for c, order in enumerate(new.orders):
+        old_pos = 0
+        for pos, (kk, rev) in enumerate(order):
+            if kk == k:
+                continue
+            # the arc after this passage: the old arc after the same passage, possibly cut by the new contact
+            old_piece = top.free_piece(c, old_pos)
+            nxt = order[(pos + 1) % len(order)]
+            if nxt[0] == k and not nxt[1] and c == ca and old_piece == approach.piece_a:
+                plans[new.free_piece(c, pos)] = [(old_piece, 0.0, ua - da)]
+                plans[new.free_piece(c, (pos + 1) % len(order))] = [(old_piece, ua + da, 1.0)]
+            elif nxt[0] == k and nxt[1] and c == cb and old_piece == approach.piece_b:
+                plans[new.free_piece(c, pos)] = [(old_piece, 0.0, ub - db)]
+                plans[new.free_piece(c, (pos + 1) % len(order))] = [(old_piece, ub + db, 1.0)]
+            else:
+                plans[new.free_piece(c, pos)] = [(old_piece, 0.0, 1.0)]
+            old_pos += 1
+    return carry_over(state, new, plans, junctions)
+
+
+# -- whole-state checks ----------------------------------------------------------------------------------
+def overlap_depth_of(state: State, samples: int = 48) -> float:
+    """Largest depth by which a point of one cell's free arcs lies inside another cell (or image); 0 if none.
+
+    Points within a short distance of a shared junction are not tested (there the two outlines meet by
+    construction).  Periodic problems test the images of the neighbouring periods.
+    """
+    from ._geometry import distance_to_polyline, outline, winding_numbers
+
+    pr = state.problem
+    cluster = pr.cluster
+    owner = _piece_cells(cluster)
+    if not owner:
+        return 0.0
+    u = np.linspace(0.03, 0.97, samples)
+    sys, L = pr.system, state.lattice
+    arc_pts = {p: sys.positions(state.x, p, _ZERO, L, u) for p in owner}
+    outlines = [outline(state, c, 64) for c in range(pr.cell_count)]
+    depth = 0.0
+    for off in _offsets(state):
+        shift = L @ off
+        for c, poly in enumerate(outlines):
+            lo, hi = poly.min(axis=0), poly.max(axis=0)
+            for p, cp in owner.items():
+                if cp == c and not np.any(off):
+                    continue
+                pts = arc_pts[p] + shift
+                near = np.all((pts >= lo) & (pts <= hi), axis=1)
+                if not np.any(near):
+                    continue
+                pts = pts[near]
+                inside = np.abs(winding_numbers(poly, pts)) > 0.5
+                if np.any(inside):
+                    depth = max(depth, float(np.max(distance_to_polyline(poly, pts[inside]))))
+    return depth
