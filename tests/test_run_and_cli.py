@@ -36,7 +36,7 @@ def test_bead_tension_writes_every_output(tmp_path):
     assert summary["failure_pressure"].isna().all()  # a chain is loaded by a force, not a pressure
     report = (out / "report.md").read_text()
     assert "0.6369" in report and "misprint" in report
-    assert not list(tmp_path.glob(".tmp-*"))
+    assert not list(tmp_path.glob(".*.virtlab-*"))
 
 
 def test_curve_ends_at_the_failure_point_and_says_so(tmp_path):
@@ -77,7 +77,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, extra, needle
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
-    assert not out.exists() and not list(tmp_path.glob(".tmp-*"))
+    assert not out.exists() and not list(tmp_path.glob(".*.virtlab-*"))
 
 
 def test_a_failed_run_keeps_the_previous_report(tmp_path):
@@ -102,7 +102,7 @@ def test_an_interrupted_write_keeps_the_previous_report(tmp_path, monkeypatch):
     assert main(["run", str(BEAD), "--out", str(out), "--quiet", *small("--set", "omega=3")]) == 130
     assert sorted(p.name for p in out.iterdir()) == before
     assert "omega,R0" in (out / "summary.csv").read_text()
-    assert not list(tmp_path.glob(".tmp-*"))
+    assert not list(tmp_path.glob(".*.virtlab-*"))
 
 
 def test_missing_protocol_file_is_exit_2(tmp_path, capsys):
@@ -148,8 +148,8 @@ def test_out_never_deletes_a_folder_that_is_not_a_report(tmp_path, capsys):
     (precious / "mydata.txt").write_text("keep me")
     assert main(["run", str(BEAD), "--out", str(precious), "--quiet", *small()]) == 2
     assert (precious / "mydata.txt").read_text() == "keep me"
-    assert "not a virtlab report folder" in capsys.readouterr().err
+    assert "holds files that virtlab did not write" in capsys.readouterr().err
     a_file = tmp_path / "file.txt"
     a_file.write_text("x")
     assert main(["run", str(BEAD), "--out", str(a_file), "--quiet", *small()]) == 2
-    assert a_file.read_text() == "x" and not list(tmp_path.glob(".old-*"))
+    assert a_file.read_text() == "x" and not list(tmp_path.glob(".*.virtlab-*"))

@@ -92,11 +92,19 @@ def write_speed_vs_error(
     import matplotlib
 
     matplotlib.use("Agg")
+
+    from .outputs import building, check_output_folder
+
+    out_dir = check_output_folder(out_dir, "bench")  # before the measuring
+    table = measure(tuple(lattices), tuple(resolutions), tuple(domains))
+    with building(out_dir, "bench") as tmp:
+        _write(table, tmp)
+    return table
+
+
+def _write(table: pd.DataFrame, out_dir: pathlib.Path) -> None:
     import matplotlib.pyplot as plt
 
-    out_dir = pathlib.Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    table = measure(tuple(lattices), tuple(resolutions), tuple(domains))
     table.to_csv(out_dir / "table.csv", index=False)
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharex=True)
@@ -136,4 +144,3 @@ def write_speed_vs_error(
         + "\n![speed vs error](speed_vs_error.png)\n"
     )
     (out_dir / "README.md").write_text(text)
-    return table

@@ -12,8 +12,23 @@ import time
 from pathlib import Path
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with usage errors as one line (exit 2), like every other input error."""
+
+    def error(self, message: str):
+        text = one_line(message)
+        if len(text) > 300:
+            text = text[:300] + "..."
+        self.exit(2, f"virtlab: error: {text} (see `{self.prog} --help`)\n")
+
+
+def one_line(text: str) -> str:
+    """A message on one line: newlines and other control characters escaped."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="virtlab", description="A virtual mechanical-testing lab for 2D adhering cell clusters.")
+    parser = _Parser(prog="virtlab", description="A virtual mechanical-testing lab for 2D adhering cell clusters.")
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run a protocol and write its report")
@@ -43,14 +58,23 @@ def _extensions():
     return [add_subcommands]
 
 
-def _run(args) -> int:
-    from . import load_protocol, run, write_report
+def _checked_protocol(args):
+    """Load and check everything of a protocol that can be checked without running it."""
+    from . import load_protocol
+    from .run import choose_solver
 
-    from .report._write import check_output_folder
+    protocol = load_protocol(args.protocol, args.overrides)  # fields and units
+    choose_solver(protocol)  # solver options are checked by the solver itself
+    return protocol
+
+
+def _run(args) -> int:
+    from . import run, write_report
+    from .outputs import check_output_folder
 
     started = time.perf_counter()
-    protocol = load_protocol(args.protocol, args.overrides)
-    out = check_output_folder(args.out or Path("reports") / protocol.name)  # before any work
+    protocol = _checked_protocol(args)
+    out = check_output_folder(args.out or Path("reports") / protocol.name, "run")  # before any work; creates nothing
     result = run(protocol)
     write_report(result, out)
     if not args.quiet:
@@ -62,16 +86,7 @@ def _run(args) -> int:
 
 
 def _validate(args) -> int:
-    from . import load_protocol
-
-    from .run import choose_solver
-
-    protocol = load_protocol(args.protocol, args.overrides)
-    choose_solver(protocol)  # solver options are checked by the solver itself
-    if protocol.units is not None:
-        from .units import unit_system
-
-        unit_system(protocol.units)
+    protocol = _checked_protocol(args)
     print(f"{args.protocol}: valid {protocol.kind} protocol on the {protocol.lattice.name} lattice")
     return 0
 
@@ -90,21 +105,27 @@ def _bench(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    from .errors import InputError, SolverError
+    from .errors import FitError, InputError, SolverError
 
     commands = {"run": _run, "validate": _validate, "bench": _bench}
     try:
         handler = commands.get(args.command) or args.handler  # extensions set args.handler
         return handler(args)
     except InputError as exc:
-        print(f"virtlab: error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(f"virtlab: error: {exc}", 2)
     except SolverError as exc:
-        print(f"virtlab: solver failed: {exc}", file=sys.stderr)
-        return 1
+        return _fail(f"virtlab: solver failed: {exc}", 1)
+    except FitError as exc:
+        return _fail(f"virtlab: fit failed: {exc}", 1)
     except KeyboardInterrupt:
-        print("virtlab: interrupted; nothing was written", file=sys.stderr)
-        return 130
+        return _fail("virtlab: interrupted; nothing was written", 130)
+    except MemoryError:
+        return _fail("virtlab: error: out of memory; nothing was written", 1)
+
+
+def _fail(message: str, status: int) -> int:
+    print(one_line(message), file=sys.stderr)
+    return status
 
 
 if __name__ == "__main__":

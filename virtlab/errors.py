@@ -1,6 +1,65 @@
-"""The two kinds of failure a user can meet, each with a message that says what to change."""
+"""The kinds of failure a user can meet, each with a message that says what to change."""
 
 from __future__ import annotations
+
+from typing import Any
+
+QUOTE_LIMIT = 60
+"""Characters of a user's value shown in an error message (the rest is elided, its size stated)."""
+
+
+def quote(value: Any, limit: int = QUOTE_LIMIT) -> str:
+    """A short, printable rendering of a user's value for an error message.
+
+    ``repr`` of the value cut to ``limit`` characters, with the length of what was cut, so a
+    megabyte string or a deeply nested list never ends up whole on one line of stderr (and is
+    never rendered whole: containers are cut before ``repr`` walks them).  Newlines are escaped.
+    """
+    text = _bounded_repr(value, limit + 1)
+    if len(text) <= limit:
+        return text
+    size = _size(value)
+    return f"{text[:limit]}... ({size})"
+
+
+def _bounded_repr(value: Any, limit: int, depth: int = 0) -> str:
+    """``repr`` of at most about ``limit`` characters, without rendering large containers whole."""
+    if depth > 8:
+        return "..."
+    if isinstance(value, (list, tuple)):
+        opening, closing = ("[", "]") if isinstance(value, list) else ("(", ")")
+        parts, used = [], 1
+        for item in value:
+            if used > limit:
+                break
+            part = _bounded_repr(item, limit - used, depth + 1)
+            parts.append(part)
+            used += len(part) + 2
+        return opening + ", ".join(parts) + closing
+    if isinstance(value, dict):
+        parts, used = [], 1
+        for key, item in value.items():
+            if used > limit:
+                break
+            part = f"{_bounded_repr(key, limit - used, depth + 1)}: {_bounded_repr(item, limit - used, depth + 1)}"
+            parts.append(part)
+            used += len(part) + 2
+        return "{" + ", ".join(parts) + "}"
+    if isinstance(value, str) and len(value) > limit:
+        value = value[: limit + 1]
+    if isinstance(value, (bytes, bytearray)) and len(value) > limit:
+        value = bytes(value[: limit + 1])
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 4 * limit:
+        return f"<an integer of {value.bit_length()} bits>"
+    return repr(value)
+
+
+def _size(value: Any) -> str:
+    if isinstance(value, (str, bytes, bytearray)):
+        return f"{len(value)} characters"
+    if isinstance(value, (list, tuple, dict)):
+        return f"{len(value)} items"
+    return "cut"
 
 
 class InputError(ValueError):
@@ -8,7 +67,8 @@ class InputError(ValueError):
 
     def __init__(self, field: str, message: str):
         self.field = field
-        super().__init__(f"{field}: {message}")
+        shown = field if len(field) <= 2 * QUOTE_LIMIT and field.isprintable() else quote(field, 2 * QUOTE_LIMIT)
+        super().__init__(f"{shown}: {message}")
 
 
 class SolverError(RuntimeError):
@@ -22,3 +82,12 @@ class SolverError(RuntimeError):
         self.residual = residual
         self.state = state
         super().__init__(message if residual is None else f"{message} (residual {residual:.3e})")
+
+
+class FitError(RuntimeError):
+    """A fit to measured data whose result is degenerate or not physical (exit status 1).
+
+    Raised instead of reporting a number that the data do not determine: all-zero data, a
+    parameter at its bound (a non-positive rigidity), an uncertainty larger than the value,
+    a singular covariance.  The message names the sample and the reason.
+    """

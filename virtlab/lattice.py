@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .errors import InputError
+from .errors import InputError, quote
 from .types import LATTICES, LatticeName
 
 
@@ -60,4 +60,4 @@ def get_lattice(name: str | Lattice) -> Lattice:
     try:
         return _BY_NAME[name]
     except (KeyError, TypeError):
-        raise InputError("lattice", f"unknown lattice {name!r}; allowed: {', '.join(LATTICES)}") from None
+        raise InputError("lattice", f"unknown lattice {quote(name)}; allowed: {', '.join(LATTICES)}") from None

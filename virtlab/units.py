@@ -44,7 +44,7 @@ import numpy as np
 import pandas as pd
 import pint
 
-from .errors import InputError
+from .errors import InputError, quote
 from .lattice import Lattice
 
 UNITS = pint.UnitRegistry()
@@ -63,6 +63,7 @@ _EXAMPLES = {
 
 
 # one number, then a unit expression of letters, powers, products and quotients: "10 um", "2e-19 J", "1e-4 J/m^2"
+_MAX_QUANTITY_TEXT = 100
 _QUANTITY_TEXT = re.compile(r"^\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?\s*[A-Za-zµμ_][A-Za-zµμ_0-9\s*/^().-]*$")
 
 
@@ -70,21 +71,23 @@ def _quantity(field: str, value: Any, dimension: str | tuple[str, ...]) -> pint.
     """Parse ``'20 um'`` into a positive finite quantity of the given dimension(s)."""
     example = _EXAMPLES.get(field.split(".")[-1], "")
     if isinstance(value, bool) or not isinstance(value, str):
-        raise InputError(field, f"expected a quantity with units as text, e.g. {example}; got {value!r}")
-    if not _QUANTITY_TEXT.match(value) or re.search(r"\s[+-]?\d", value.strip().split(None, 1)[-1]):
-        raise InputError(field, f"cannot read {value!r} as a quantity; write one number and a unit, e.g. {example}")
+        raise InputError(field, f"expected a quantity with units as text, e.g. {example}; got {quote(value)}")
+    if len(value) > _MAX_QUANTITY_TEXT:
+        raise InputError(field, f"{quote(value)} is longer than {_MAX_QUANTITY_TEXT} characters; write one number and a unit, e.g. {example}")
+    if not _QUANTITY_TEXT.fullmatch(value) or re.search(r"\s[+-]?\d", value.strip().split(None, 1)[-1]):
+        raise InputError(field, f"cannot read {quote(value)} as a quantity; write one number and a unit, e.g. {example}")
     try:
         quantity = UNITS.Quantity(value)
     except Exception:  # pint's parser raises many kinds (ZeroDivisionError, TokenError, OverflowError, ...)
-        raise InputError(field, f"cannot read {value!r} as a quantity; write a number and a unit, e.g. {example}") from None
+        raise InputError(field, f"cannot read {quote(value)} as a quantity; write a number and a unit, e.g. {example}") from None
     if not isinstance(quantity, pint.Quantity) or quantity.dimensionless:
-        raise InputError(field, f"{value!r} has no units; write a number and a unit, e.g. {example}")
+        raise InputError(field, f"{quote(value)} has no units; write a number and a unit, e.g. {example}")
     dimensions = (dimension,) if isinstance(dimension, str) else dimension
     if not any(quantity.check(d) for d in dimensions):
-        raise InputError(field, f"{value!r} has dimension {quantity.dimensionality}; expected {' or '.join(dimensions)}, e.g. {example}")
+        raise InputError(field, f"{quote(value)} has dimension {quantity.dimensionality}; expected {' or '.join(dimensions)}, e.g. {example}")
     magnitude = float(quantity.magnitude)
     if not math.isfinite(magnitude) or magnitude <= 0:
-        raise InputError(field, f"must be positive and finite, got {value!r}")
+        raise InputError(field, f"must be positive and finite, got {quote(value)}")
     return quantity
 
 
@@ -326,7 +329,7 @@ def resolve_omega(data: dict[str, Any]) -> dict[str, Any]:
     if not agree:
         raise InputError(
             "omega",
-            f"{data['omega']!r} contradicts units.adhesion_energy, which gives omega = "
+            f"{quote(data['omega'])} contradicts units.adhesion_energy, which gives omega = "
             f"{', '.join(f'{w:.6g}' for w in derived)}; give omega or units.adhesion_energy, not both",
         )
     return data

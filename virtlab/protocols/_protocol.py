@@ -135,6 +135,10 @@ class Protocol:
 
             data = resolve_omega(data)
         clean = _schema.validate(data)
+        if clean["units"] is not None:  # every units error at load time, before any file is made
+            from ..units import unit_system
+
+            unit_system(clean["units"])
         kind_cls = _KINDS[clean["protocol"]]
         return kind_cls(
             name=clean["name"],

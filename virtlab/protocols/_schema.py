@@ -30,9 +30,8 @@ import math
 import re
 from typing import Any
 
-import yaml
-
-from ..errors import InputError
+from ..errors import InputError, quote
+from ..inputs import parse_yaml, read_yaml_mapping
 from ..types import LATTICES, PROTOCOL_KINDS, SCHEDULE_MEASURES, SOLVER_NAMES
 
 ALLOWED_LATTICES = {
@@ -47,34 +46,22 @@ _LOAD_KEYS = {"measure", "start", "stop", "points"}
 _OUTPUT_KEYS = {"curve", "summary", "report", "figures", "shapes"}
 _OUTPUT_DEFAULTS = {"curve": True, "summary": True, "report": True, "figures": True, "shapes": 4}
 MAX_ADHESION = 1e4
+MAX_OMEGAS = 1000
+"""Most values of omega in one protocol."""
+MAX_RELAXATIONS = 1_000_000
+"""Most relaxations (loads x omegas) in one run."""
+MAX_NAME_LENGTH = 100
+"""Longest protocol or study name (it names the output folder)."""
+MAX_KEY_LENGTH = 100
+"""Longest dotted key of a ``--set`` override."""
+MAX_SET_VALUE_LENGTH = 10_000
+"""Longest value of a ``--set`` override (characters)."""
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
-def read_yaml_text(text: str, source: str) -> dict[str, Any]:
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or "not valid YAML"
-        raise InputError(source, f"malformed YAML{where}: {problem}") from None
-    if not isinstance(data, dict):
-        raise InputError(source, "a protocol file must be a YAML mapping of keys (name, protocol, omega, load, ...)")
-    return data
-
-
 def read_yaml_file(path, what: str) -> tuple[dict[str, Any], str]:
-    """Read a YAML mapping from ``path``; errors name the file and say it is a ``what`` file."""
-    from pathlib import Path
-
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise InputError(str(path), f"no such {what} file") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise InputError(str(path), f"cannot read the {what} file ({exc.__class__.__name__})") from None
-    return read_yaml_text(text, str(path)), text
+    """Read a YAML mapping from ``path`` (bounded, strict: :mod:`virtlab.inputs`); returns it and the text."""
+    return read_yaml_mapping(path, what)
 
 
 def apply_overrides(data: dict[str, Any], overrides: list[str] | tuple[str, ...]) -> dict[str, Any]:
@@ -82,13 +69,15 @@ def apply_overrides(data: dict[str, Any], overrides: list[str] | tuple[str, ...]
     data = copy.deepcopy(data)
     for item in overrides:
         if "=" not in item:
-            raise InputError("--set", f"expected key=value, got {item!r}")
+            raise InputError("--set", f"expected key=value, got {quote(item)}")
         key, raw = item.split("=", 1)
         key = key.strip()
-        try:
-            value = yaml.safe_load(raw) if raw.strip() else None
-        except yaml.YAMLError:
-            raise InputError(f"--set {key}", f"value {raw!r} is not a number, list or string") from None
+        if not key or len(key) > MAX_KEY_LENGTH or not key.isprintable():
+            raise InputError("--set", f"the key must be a dotted protocol field of at most {MAX_KEY_LENGTH} characters, "
+                             f"got {quote(key)}")
+        if len(raw) > MAX_SET_VALUE_LENGTH:
+            raise InputError(f"--set {key}", f"the value has {len(raw)} characters; at most {MAX_SET_VALUE_LENGTH}")
+        value = parse_yaml(raw, f"--set {key}") if raw.strip() else None
         set_dotted(data, key, value, field=f"--set {key}")
     return data
 
@@ -100,7 +89,7 @@ def set_dotted(data: dict[str, Any], key: str, value: Any, *, field: str) -> Non
     for part in parts[:-1]:
         node = target.setdefault(part, {})
         if not isinstance(node, dict):
-            raise InputError(field, f"{part!r} is not a section of the protocol")
+            raise InputError(field, f"{quote(part)} is not a section of the protocol")
         target = node
     target[parts[-1]] = value
 
@@ -115,21 +104,40 @@ def _number(field: str, value: Any, *, allow_failure: bool = False) -> float | s
             pass
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         allowed = "a number or 'failure'" if allow_failure else "a number"
-        raise InputError(field, f"expected {allowed}, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise InputError(field, f"must be finite, got {value!r}")
-    return value
+        raise InputError(field, f"expected {allowed}, got {quote(value)}")
+    number = finite_float(value)
+    if number is None:
+        raise InputError(field, f"must be a finite number, got {quote(value)}")
+    return number
+
+
+def finite_float(value: Any) -> float | None:
+    """``value`` as a finite float, or None (NaN, infinities, integers too large for a double, non-numbers)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:  # an integer of hundreds of digits
+        return None
+    return number if math.isfinite(number) else None
+
+
+def check_name(name: Any, field: str = "name") -> str:
+    """A protocol or study name: it names a folder, so letters, digits, '-', '_', '.' and at most 100 characters."""
+    if not isinstance(name, str) or not _NAME.fullmatch(name) or len(name) > MAX_NAME_LENGTH:
+        raise InputError(field, f"got {quote(name)}; use letters, digits, '-', '_' or '.' (at most {MAX_NAME_LENGTH} "
+                         "characters, starting with a letter or digit)")
+    return name
 
 
 def _flag(field: str, value: Any) -> bool:
     if not isinstance(value, bool):
-        raise InputError(field, f"expected true or false, got {value!r}")
+        raise InputError(field, f"expected true or false, got {quote(value)}")
     return value
 
 
 def _unknown(section: str, given: dict, allowed: set) -> None:
-    extra = sorted(set(given) - allowed)
+    extra = sorted((str(k) for k in set(given) - allowed))
     if extra:
         prefix = f"{section}." if section else ""
         raise InputError(f"{prefix}{extra[0]}", f"unknown key; allowed: {', '.join(sorted(allowed))}")
@@ -142,13 +150,10 @@ def validate(data: dict[str, Any]) -> dict[str, Any]:
 
     kind = data.get("protocol")
     if kind not in PROTOCOL_KINDS:
-        raise InputError("protocol", f"got {kind!r}; allowed: {', '.join(PROTOCOL_KINDS)}")
+        raise InputError("protocol", f"got {quote(kind)}; allowed: {', '.join(PROTOCOL_KINDS)}")
     out["protocol"] = kind
 
-    name = data.get("name", kind)
-    if not isinstance(name, str) or not _NAME.match(name):
-        raise InputError("name", f"got {name!r}; use letters, digits, '-', '_' or '.'")
-    out["name"] = name
+    out["name"] = check_name(data.get("name", kind))
     description = data.get("description", "")
     if not isinstance(description, str):
         raise InputError("description", "must be text")
@@ -156,9 +161,9 @@ def validate(data: dict[str, Any]) -> dict[str, Any]:
 
     lattice = data.get("lattice", DEFAULT_LATTICE[kind])
     if lattice not in LATTICES:
-        raise InputError("lattice", f"unknown lattice {lattice!r}; allowed: {', '.join(LATTICES)}")
+        raise InputError("lattice", f"unknown lattice {quote(lattice)}; allowed: {', '.join(LATTICES)}")
     if lattice not in ALLOWED_LATTICES[kind]:
-        raise InputError("lattice", f"{kind} loads the {' or '.join(ALLOWED_LATTICES[kind])} lattice, not {lattice!r}")
+        raise InputError("lattice", f"{kind} loads the {' or '.join(ALLOWED_LATTICES[kind])} lattice, not {quote(lattice)}")
     out["lattice"] = lattice
 
     if "omega" not in data:
@@ -167,6 +172,8 @@ def validate(data: dict[str, Any]) -> dict[str, Any]:
     omegas = raw_omega if isinstance(raw_omega, list) else [raw_omega]
     if not omegas:
         raise InputError("omega", "the list is empty; give at least one adhesion potential > 1")
+    if len(omegas) > MAX_OMEGAS:
+        raise InputError("omega", f"the list has {len(omegas)} values; at most {MAX_OMEGAS} (sweep more with a study file)")
     values = []
     for item in omegas:
         value = _number("omega", item)
@@ -196,7 +203,7 @@ def validate(data: dict[str, Any]) -> dict[str, Any]:
 
     solver = data.get("solver", "auto")
     if solver not in SOLVER_NAMES:
-        raise InputError("solver", f"got {solver!r}; allowed: {', '.join(SOLVER_NAMES)}")
+        raise InputError("solver", f"got {quote(solver)}; allowed: {', '.join(SOLVER_NAMES)}")
     if solver == "analytic" and volume is not None:
         raise InputError("solver", "the analytic cell has no area constraint; use discrete or auto with reduced_volume")
     out["solver"] = solver
@@ -211,10 +218,10 @@ def validate(data: dict[str, Any]) -> dict[str, Any]:
     _unknown("load", load, _LOAD_KEYS)
     measure = load.get("measure", "strain")
     if measure not in SCHEDULE_MEASURES:
-        raise InputError("load.measure", f"got {measure!r}; allowed: {', '.join(SCHEDULE_MEASURES)}")
+        raise InputError("load.measure", f"got {quote(measure)}; allowed: {', '.join(SCHEDULE_MEASURES)}")
     points = load.get("points", 100)
     if isinstance(points, bool) or not isinstance(points, int) or not 1 <= points <= 100_000:
-        raise InputError("load.points", f"got {points!r}; allowed: a whole number from 1 to 100000")
+        raise InputError("load.points", f"got {quote(points)}; allowed: a whole number from 1 to 100000")
     if "start" not in load:
         raise InputError("load.start", "missing; give the first load of the schedule")
     start = _number("load.start", load["start"], allow_failure=True)
@@ -228,6 +235,9 @@ def validate(data: dict[str, Any]) -> dict[str, Any]:
         for field, value in (("load.start", start), ("load.stop", stop)):
             if value != "failure" and value <= 0:
                 raise InputError(field, f"a spacing must be > 0, got {value:g}")
+    if points * len(values) > MAX_RELAXATIONS:
+        raise InputError("load.points", f"{points} loads x {len(values)} omegas is {points * len(values)} relaxations; "
+                         f"at most {MAX_RELAXATIONS} in one run (sweep more with a study file)")
     out["load"] = {"measure": measure, "start": start, "stop": stop, "points": points}
 
     output = data.get("output", {}) or {}
@@ -239,7 +249,7 @@ def validate(data: dict[str, Any]) -> dict[str, Any]:
         merged[key] = _flag(f"output.{key}", merged[key])
     shapes = merged["shapes"]
     if isinstance(shapes, bool) or not isinstance(shapes, int) or not 0 <= shapes <= 12:
-        raise InputError("output.shapes", f"got {shapes!r}; allowed: a whole number from 0 to 12")
+        raise InputError("output.shapes", f"got {quote(shapes)}; allowed: a whole number from 0 to 12")
     out["output"] = merged
 
     units = data.get("units")

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..outputs import building
 from ..run import Result, summary_over_adhesion
 from ..solvers import AnalyticSolver
 
@@ -55,37 +53,16 @@ def _shapes_table(result: Result):
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["omega", "label", "R", "x", "y"])
 
 
-def check_output_folder(out_dir: Path | str) -> Path:
-    """Refuse an output folder that would lose data: a file, or a folder that is not a virtlab report.
-
-    A report folder (one holding ``protocol.yaml``) or an empty folder may be replaced.
-    """
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError("--out", f"{out_dir} is a file; give a folder for the report")
-    if out_dir.is_dir() and any(out_dir.iterdir()) and not (out_dir / "protocol.yaml").is_file():
-        raise InputError("--out", f"{out_dir} exists and is not a virtlab report folder; give a new or empty folder")
-    try:
-        out_dir.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError("--out", f"cannot create {out_dir.parent} ({exc.strerror or exc.__class__.__name__})") from None
-    return out_dir
-
-
 def write_report(result: Result, out_dir: Path | str) -> Path:
     """Write curve.csv, summary.csv, report.md, figures and protocol.yaml into ``out_dir``.
 
-    Everything is first written to a temporary sibling folder and then moved into place, so an
-    interrupted or failing write leaves the previous report untouched.
+    Everything is first written to a temporary sibling folder and then moved into place
+    (:func:`virtlab.outputs.building`), so an interrupted or failing write leaves the previous
+    report untouched; a folder that virtlab's ``run`` did not make is refused (InputError).
     """
     from . import _figures, _markdown  # matplotlib only when a report is written
 
-    out_dir = check_output_folder(out_dir)
-    try:
-        tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{out_dir.name}-", dir=out_dir.parent))
-    except OSError as exc:
-        raise InputError("--out", f"cannot write in {out_dir.parent} ({exc.strerror or exc.__class__.__name__})") from None
-    try:
+    with building(out_dir, "run") as tmp:
         opts = result.protocol.output
         (tmp / "protocol.yaml").write_text(result.protocol.to_yaml())
         if opts.curve:
@@ -114,16 +91,4 @@ def write_report(result: Result, out_dir: Path | str) -> Path:
                 figures["Cell shapes (neighbours in grey)"] = "shapes.png"
         if opts.report:
             (tmp / "report.md").write_text(_markdown.render(result, figures, note, _other_lattice_summary(result)))
-        if out_dir.exists():
-            old = out_dir.with_name(f".old-{out_dir.name}")
-            if old.exists():
-                shutil.rmtree(old)
-            out_dir.rename(old)
-            tmp.rename(out_dir)
-            shutil.rmtree(old)
-        else:
-            tmp.rename(out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out_dir
+    return Path(out_dir)

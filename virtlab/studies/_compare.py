@@ -42,7 +42,7 @@ import pint
 from scipy.optimize import least_squares
 
 from .. import measure
-from ..errors import InputError, SolverError
+from ..errors import FitError, InputError, SolverError, quote
 from ..protocols import LoadSchedule, Protocol
 from ..protocols import _schema
 from ..run import choose_solver
@@ -144,7 +144,7 @@ def read_measurements(path: str | Path, system: UnitSystem) -> Measurements:
         if numbers.isna().any() and values.notna().any():
             bad = values[numbers.isna() & values.notna()]
             if len(bad):
-                raise InputError(f"{path.name}: {header}", f"{bad.iloc[0]!r} is not a number")
+                raise InputError(f"{path.name}: {header}", f"{quote(bad.iloc[0])} is not a number")
         if np.isinf(numbers).any():
             raise InputError(f"{path.name}: {header}", "contains an infinite value; measured values must be finite")
         target = _si_unit(name, system.form)
@@ -248,7 +248,7 @@ def _observations(data: Measurements, sample: str) -> list[_Observation]:
         response = next(c for c in CURVE_RESPONSES if c in rows)
         failed = rows["failure"] if "failure" in rows else pd.Series(False, index=rows.index)
         if failed.sum() > 1:
-            raise InputError(f"{Path(data.source).name}: failure", f"sample {sample!r} marks {int(failed.sum())} rows; mark only the rupture point")
+            raise InputError(f"{Path(data.source).name}: failure", f"sample {quote(sample)} marks {int(failed.sum())} rows; mark only the rupture point")
 
         def error(row, column):
             value = row.get(column)

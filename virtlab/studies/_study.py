@@ -33,7 +33,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .. import __version__
-from ..errors import InputError
+from ..errors import InputError, quote
 from ..protocols import _schema
 
 Combine = Literal["grid", "zip"]
@@ -101,22 +101,22 @@ def expand_values(field: str, spec: Any) -> list[Any]:
     """A list of values from a list, a single value or a ``{linspace|geomspace|arange: [...]}`` range."""
     if isinstance(spec, dict):
         if len(spec) != 1 or next(iter(spec)) not in _RANGES:
-            raise InputError(field, f"a range is one of {', '.join(sorted(_RANGES))}, e.g. {{geomspace: [1.1, 50, 20]}}; got {spec!r}")
+            raise InputError(field, f"a range is one of {', '.join(sorted(_RANGES))}, e.g. {{geomspace: [1.1, 50, 20]}}; got {quote(spec)}")
         (kind, args), = spec.items()
         if not isinstance(args, list) or len(args) != 3 or not all(
             isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in args
         ):
-            raise InputError(f"{field}.{kind}", f"expected three numbers [start, stop, {'step' if kind == 'arange' else 'count'}], got {args!r}")
+            raise InputError(f"{field}.{kind}", f"expected three numbers [start, stop, {'step' if kind == 'arange' else 'count'}], got {quote(args)}")
         start, stop, third = args
         if kind == "arange":
             if third <= 0 or (stop - start) / third > _MAX_POINTS:
-                raise InputError(f"{field}.arange", f"the step must be > 0 and give at most {_MAX_POINTS} values; got {third!r}")
+                raise InputError(f"{field}.arange", f"the step must be > 0 and give at most {_MAX_POINTS} values; got {quote(third)}")
             values = np.arange(start, stop, third)
         else:
             if isinstance(third, float) and not third.is_integer() or third < 1:
-                raise InputError(f"{field}.{kind}", f"the count must be a whole number >= 1, got {third!r}")
+                raise InputError(f"{field}.{kind}", f"the count must be a whole number >= 1, got {quote(third)}")
             if kind == "geomspace" and (start <= 0 or stop <= 0):
-                raise InputError(f"{field}.geomspace", f"both ends must be > 0, got {start!r} and {stop!r}")
+                raise InputError(f"{field}.geomspace", f"both ends must be > 0, got {quote(start)} and {quote(stop)}")
             values = (np.geomspace if kind == "geomspace" else np.linspace)(start, stop, int(third))
         out = [_as_python(v) for v in values]
     elif isinstance(spec, list):
@@ -148,16 +148,14 @@ def load_study(path: str | Path) -> Study:
     extra = sorted(set(data) - _TOP_KEYS)
     if extra:
         raise InputError(extra[0], f"unknown key in a study file; allowed: {', '.join(sorted(_TOP_KEYS))}")
-    name = data.get("name", path.stem)
-    if not isinstance(name, str) or not _schema._NAME.match(name):
-        raise InputError("name", f"got {name!r}; use letters, digits, '-', '_' or '.'")
+    name = _schema.check_name(data.get("name", path.stem))
     description = data.get("description", "") or ""
     combine = data.get("combine", "grid")
     if combine not in ("grid", "zip"):
-        raise InputError("combine", f"got {combine!r}; allowed: grid, zip")
+        raise InputError("combine", f"got {quote(combine)}; allowed: grid, zip")
     store_curve = data.get("store_curve", False)
     if not isinstance(store_curve, bool):
-        raise InputError("store_curve", f"expected true or false, got {store_curve!r}")
+        raise InputError("store_curve", f"expected true or false, got {quote(store_curve)}")
 
     fixed = data.get("set", {}) or {}
     if not isinstance(fixed, dict):
@@ -171,14 +169,14 @@ def load_study(path: str | Path) -> Study:
         raise InputError("protocol", "missing; give the protocol file (relative to the study file) or a list of them")
     sources = sources if isinstance(sources, list) else [sources]
     if not sources or not all(isinstance(s, str) for s in sources):
-        raise InputError("protocol", f"expected a path or a list of paths, got {data.get('protocol')!r}")
+        raise InputError("protocol", f"expected a path or a list of paths, got {quote(data.get('protocol'))}")
     bases: dict[str, dict[str, Any]] = {}
     for source in sources:
         protocol_path = (path.parent / source).resolve()
         try:
             protocol_text = protocol_path.read_text()
         except (FileNotFoundError, IsADirectoryError):
-            raise InputError("protocol", f"no such protocol file {source!r} (looked in {protocol_path.parent})") from None
+            raise InputError("protocol", f"no such protocol file {quote(source)} (looked in {protocol_path.parent})") from None
         raw = _schema.read_yaml_text(protocol_text, source)
         bases[source] = _with_overrides(raw, fixed, field="set")
         _check_base(bases[source], source, varied=set(vary) | {k.split(".")[0] for k in vary})
@@ -221,7 +219,7 @@ def _with_overrides(raw: dict[str, Any], overrides: dict[str, Any], *, field: st
     items = []
     for key, value in overrides.items():
         if not isinstance(key, str) or not key:
-            raise InputError(field, f"keys must be dotted protocol fields, got {key!r}")
+            raise InputError(field, f"keys must be dotted protocol fields, got {quote(key)}")
         _check_key(field, key)
         items.append((key, value))
     out = _schema.apply_overrides(raw, [])  # a deep copy
