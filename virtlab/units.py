@@ -91,6 +91,23 @@ def _quantity(field: str, value: Any, dimension: str | tuple[str, ...]) -> pint.
     return quantity
 
 
+def conversion_factor(field: str, unit: str, target: str) -> float:
+    """The factor from ``unit`` (text, e.g. ``nN``) to ``target`` (e.g. ``N``); errors name ``field``."""
+    if len(unit) > _MAX_QUANTITY_TEXT:
+        raise InputError(field, f"the unit {quote(unit)} is longer than {_MAX_QUANTITY_TEXT} characters")
+    try:
+        factor = float(UNITS.Quantity(1.0, unit).to(target).magnitude)
+    except pint.errors.DimensionalityError:
+        hint = ("a pressure or modulus in Pa needs the slab form of the units block (bending_rigidity in J, slab_depth); "
+                "in the line form (J*m) pressures are forces per length, N/m") if target in ("Pa", "N/m") else ""
+        raise InputError(field, f"[{unit}] is not a unit of {target}. {hint}".strip()) from None
+    except Exception:  # pint's parser raises many kinds (UndefinedUnitError, ZeroDivisionError, TokenError, ...)
+        raise InputError(field, f"cannot read the unit [{quote(unit)[1:-1]}]") from None
+    if not math.isfinite(factor) or factor <= 0:
+        raise InputError(field, f"the unit [{quote(unit)[1:-1]}] is not a positive finite multiple of {target}")
+    return factor
+
+
 def _text(quantity: pint.Quantity) -> str:
     return f"{quantity.magnitude:.6g} {quantity.units:~P}"
 

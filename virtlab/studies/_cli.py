@@ -10,16 +10,25 @@ import argparse
 import sys
 from pathlib import Path
 
+from ._limits import DEFAULT_WAIT, MAX_POINTS, MAX_POINTS_CEILING, MAX_WAIT, MAX_WORKERS
+
 
 def add_subcommands(subparsers) -> None:
     """Add ``sweep``, ``study-report`` and ``compare`` to the ``virtlab`` parser."""
+
     sweep = subparsers.add_parser("sweep", help="run every point of a study file (parallel, resumable)")
     sweep.add_argument("study", type=Path, help="study YAML file (see studies/)")
     sweep.add_argument("--out", type=Path, default=None, help="output folder (default: reports/<study name>)")
     sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="run on a Dask cluster, e.g. tcp://127.0.0.1:8786 (default: local processes)")
-    sweep.add_argument("--workers", type=int, default=None, metavar="N", help="local worker processes (default: CPU count)")
+    sweep.add_argument("--workers", type=int, default=None, metavar="N",
+                       help=f"local worker processes, 1 to {MAX_WORKERS} (default: CPU count)")
     sweep.add_argument("--retry-failed", action="store_true", help="recompute points stored as failed")
+    sweep.add_argument("--max-points", type=int, default=MAX_POINTS, metavar="N",
+                       help=f"refuse a study of more than N points (default {MAX_POINTS}, at most {MAX_POINTS_CEILING})")
+    sweep.add_argument("--wait", type=float, nargs="?", const=DEFAULT_WAIT, default=0.0, metavar="SECONDS",
+                       help="if another sweep uses the folder, wait for it (default without a value: "
+                            f"{DEFAULT_WAIT:g} s) instead of exiting with status 2")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar, print nothing but errors")
     sweep.set_defaults(handler=_sweep)
 
@@ -39,15 +48,22 @@ def add_subcommands(subparsers) -> None:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from ..errors import InputError
-    from . import load_study, run_study
+    import math
 
-    if args.workers is not None and args.workers < 1:
-        raise InputError("--workers", f"must be at least 1, got {args.workers}")
-    study = load_study(args.study)
-    out = args.out or Path("reports") / study.name
+    from ..errors import InputError
+    from ..outputs import check_output_folder
+    from ._study import load_study
+    from ._sweep import check_scheduler_address, check_workers, run_study
+
+    check_workers(args.workers)
+    if not (math.isfinite(args.wait) and 0 <= args.wait <= MAX_WAIT):
+        raise InputError("--wait", f"got {args.wait:g}; allowed: 0 to {MAX_WAIT:g} seconds")
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler)
+    study = load_study(args.study, max_points=args.max_points)
+    out = check_output_folder(args.out or Path("reports") / study.name, "sweep", study=study.name)
     sweep = run_study(study, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
-                      retry_failed=args.retry_failed)
+                      retry_failed=args.retry_failed, wait=args.wait)
     if sweep.interrupted:
         print(f"virtlab: interrupted: {sweep.skipped + sweep.computed} of {sweep.planned} points are stored in "
               f"{out}/study.sqlite; rerun the same command to resume", file=sys.stderr)
@@ -60,18 +76,9 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _study_report(args: argparse.Namespace) -> int:
-    from . import StudyStore, export_tables, write_study_report
-    from ._report import _store_path
-    from ..errors import InputError
+    from ._report import write_study_report
 
-    store_path = _store_path(args.store)
-    if not store_path.exists():
-        raise InputError(str(args.store), "no study store (study.sqlite) here; run `virtlab sweep STUDY.yaml` first")
-    out = args.out or store_path.parent
-    out.mkdir(parents=True, exist_ok=True)
-    with StudyStore(store_path) as store:
-        export_tables(store, out)
-    report = write_study_report(store_path, out)
+    report = write_study_report(args.store, args.out)
     print(f"wrote {report}")
     return 0
 

@@ -38,7 +38,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-import pint
 from scipy.optimize import least_squares
 
 from .. import measure
@@ -47,7 +46,8 @@ from ..protocols import LoadSchedule, Protocol
 from ..protocols import _schema
 from ..run import choose_solver
 from ..scene import Scene
-from ..units import UNITS, UnitSystem, resolve_omega, unit_system
+from ..inputs import MAX_DATA_BYTES, read_text
+from ..units import UNITS, UnitSystem, conversion_factor, resolve_omega, unit_system
 
 _HEADER = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\[(.+)\])?\s*$")
 CURVE_STRAINS = ("strain", "area_strain")
@@ -57,6 +57,9 @@ _SCALE_OF = {"force": "force", "pressure": "pressure", "youngs_modulus": "pressu
              "failure_force": "force", "failure_pressure": "pressure", "failure_strain": None, "failure_area_strain": None}
 DEFAULT_FAILURE_STRAIN_ERROR = 0.02
 """Relative error of a failure strain when the file gives none (stated in the report)."""
+_MAX_CONDITION = 1e14  # of J^T J in (log(omega - 1), log ratio): beyond it the covariance is noise
+MAX_MAGNITUDE = 1e100
+"""Largest magnitude of a measured value in SI units (far beyond any force, pressure or strain of a cell)."""
 
 
 # -- reading ----------------------------------------------------------------------------------
@@ -110,17 +113,14 @@ def read_measurements(path: str | Path, system: UnitSystem) -> Measurements:
         response, a value that is not a number.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except (FileNotFoundError, IsADirectoryError):
-        raise InputError(str(path), "no such data file") from None
+    text = read_text(path, "data", MAX_DATA_BYTES)
     notes = tuple(line.lstrip("#").strip() for line in text.splitlines() if line.startswith("#"))
     from io import StringIO
 
     try:
         raw = pd.read_csv(StringIO(text), comment="#", skipinitialspace=True)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise InputError(str(path), f"not a CSV table: {exc}") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as exc:
+        raise InputError(str(path), f"not a CSV table: {quote(str(exc), 200)[1:-1]}") from None
     if raw.empty:
         raise InputError(str(path), "has a header but no data rows")
     columns, units = {}, {}
@@ -147,6 +147,9 @@ def read_measurements(path: str | Path, system: UnitSystem) -> Measurements:
                 raise InputError(f"{path.name}: {header}", f"{quote(bad.iloc[0])} is not a number")
         if np.isinf(numbers).any():
             raise InputError(f"{path.name}: {header}", "contains an infinite value; measured values must be finite")
+        if name in TABLE_QUANTITIES and (numbers.dropna() <= 0).any():
+            bad = values[numbers <= 0].iloc[0]
+            raise InputError(f"{path.name}: {header}", f"{quote(bad)} is not > 0; a measured {name.replace('_', ' ')} is positive")
         target = _si_unit(name, system.form)
         if target is None:
             if unit not in (None, "", "1"):
@@ -155,15 +158,12 @@ def read_measurements(path: str | Path, system: UnitSystem) -> Measurements:
         else:
             if not unit:
                 raise InputError(f"{path.name}: {header}", f"needs a unit in brackets, e.g. '{name} [{target}]'")
-            try:
-                factor = float(UNITS.Quantity(1.0, unit).to(target).magnitude)
-            except pint.errors.DimensionalityError:
-                hint = ("a pressure or modulus in Pa needs the slab form of the units block (bending_rigidity in J, slab_depth); "
-                        "in the line form (J*m) pressures are forces per length, N/m") if target in ("Pa", "N/m") else ""
-                raise InputError(f"{path.name}: {header}", f"[{unit}] is not a unit of {target}. {hint}".strip()) from None
-            except (pint.errors.PintError, AttributeError, ValueError, TypeError):
-                raise InputError(f"{path.name}: {header}", f"cannot read the unit [{unit}]") from None
-        columns[name] = numbers.astype(float) * factor
+            factor = conversion_factor(f"{path.name}: {header}", unit, target)
+        converted = numbers.astype(float) * factor
+        if (converted.abs() > MAX_MAGNITUDE).any():
+            raise InputError(f"{path.name}: {header}", f"holds {quote(values[converted.abs() > MAX_MAGNITUDE].iloc[0])}, more than "
+                             f"{MAX_MAGNITUDE:g} {target or ''} in magnitude: not a measured value".replace("  ", " "))
+        columns[name] = converted
         units[name] = target or ""
     table = pd.DataFrame(columns)
     if "sample" not in table:
@@ -346,6 +346,11 @@ def _fit_sample(model: _Model, obs: list[_Observation], omega_guess: float) -> _
 
     if not any(_SCALE_OF[o.quantity] is not None for o in obs):
         raise InputError("data", "nothing in the data sets the force scale; give a force, pressure or modulus")
+    scaled = [o for o in obs if _SCALE_OF[o.quantity] is not None]
+    if all(o.value == 0 for o in scaled):
+        names = sorted({o.quantity.replace("_", " ") for o in scaled})
+        raise FitError(f"every measured {' and '.join(names)} is zero: the data set no force scale, so the rigidity "
+                       "(and omega) cannot be fitted")
     missing = {kind(o) for o in obs if o.error is None}
     largest = {k: max(abs(o.value) for o in obs if kind(o) == k) or 1.0 for k in missing}
     sigma = np.array([o.error if o.error is not None else largest[kind(o)] for o in obs])
@@ -354,12 +359,15 @@ def _fit_sample(model: _Model, obs: list[_Observation], omega_guess: float) -> _
         omega, ratio = 1.0 + math.exp(theta[0]), math.exp(theta[1])
         return (model.predict(omega, ratio, obs) - values) / sigma
 
-    def best_ratio(omega: float, sigma: np.ndarray) -> float:
-        """The rigidity ratio minimising the weighted residual at fixed omega (linear in the ratio)."""
+    def raw_ratio(omega: float, sigma: np.ndarray) -> float:
+        """The rigidity ratio minimising the weighted residual at fixed omega (linear in the ratio; any sign)."""
         unit = model.predict(omega, 1.0, obs)
         mask = np.array([_SCALE_OF[o.quantity] is not None for o in obs])
         a, b = unit[mask] / sigma[mask], values[mask] / sigma[mask]
-        return max(float(a @ b / (a @ a)), 1e-12)
+        return float(a @ b / (a @ a))
+
+    def best_ratio(omega: float, sigma: np.ndarray) -> float:
+        return max(raw_ratio(omega, sigma), 1e-12)  # a start for the fit in log(ratio)
 
     def solve(sigma: np.ndarray):
         # a coarse scan over omega (best ratio at each) keeps the local fit out of wrong minima
@@ -367,7 +375,11 @@ def _fit_sample(model: _Model, obs: list[_Observation], omega_guess: float) -> _
         costs = [float(np.sum(residuals(np.array([math.log(w - 1.0), math.log(best_ratio(w, sigma))]), sigma) ** 2)) for w in grid]
         omega0 = grid[int(np.argmin(costs))]
         theta0 = np.array([math.log(omega0 - 1.0), math.log(best_ratio(omega0, sigma))])
-        return least_squares(residuals, theta0, args=(sigma,), method="lm", x_scale="jac", jac="3-point", xtol=1e-12, ftol=1e-12)
+        try:
+            return least_squares(residuals, theta0, args=(sigma,), method="lm", x_scale="jac", jac="3-point",
+                                 xtol=1e-12, ftol=1e-12)
+        except ValueError as exc:  # non-finite residuals: the model cannot reach the data
+            raise FitError(f"the least-squares fit failed ({exc})") from None
 
     solution = solve(sigma)
     estimated = {}
@@ -384,14 +396,34 @@ def _fit_sample(model: _Model, obs: list[_Observation], omega_guess: float) -> _
     theta, jac = solution.x, solution.jac
     dof = len(obs) - 2
     chi2 = float(np.sum(solution.fun**2))
+    normal = jac.T @ jac
     try:
-        cov_theta = np.linalg.inv(jac.T @ jac)
+        cov_theta = np.linalg.inv(normal) if np.linalg.cond(normal) < _MAX_CONDITION else np.full((2, 2), np.nan)
     except np.linalg.LinAlgError:
         cov_theta = np.full((2, 2), np.nan)
     omega, ratio = 1.0 + math.exp(theta[0]), math.exp(theta[1])
     gradient = np.diag([omega - 1.0, ratio])  # d(omega, ratio)/d(theta)
     cov = gradient @ cov_theta @ gradient.T
-    return _SampleFit(omega, ratio, cov, chi2, dof, estimated, sigma, bool(solution.success))
+    fit = _SampleFit(omega, ratio, cov, chi2, dof, estimated, sigma, bool(solution.success))
+    _check_physical(fit, raw_ratio(omega, sigma))
+    return fit
+
+
+def _check_physical(fit: _SampleFit, unconstrained_ratio: float) -> None:
+    """Refuse a fit that the data do not determine or that is not physical (:class:`FitError`)."""
+    if not unconstrained_ratio > 0:
+        raise FitError("the data ask for a rigidity <= 0: the measured forces, pressures or moduli have the opposite "
+                       "sign to the model's (check the sign convention: tension is positive)")
+    if not math.isfinite(fit.chi2):
+        raise FitError("the fit has no finite chi-square")
+    variances = np.diag(fit.covariance)
+    if not np.all(np.isfinite(fit.covariance)) or np.any(variances < 0):
+        raise FitError("the covariance is singular: the data do not determine omega and the rigidity separately "
+                       "(more points along the curve, or a failure point, are needed)")
+    for name, value, variance in (("omega", fit.omega, variances[0]), ("the rigidity (relative to the protocol's)", fit.ratio, variances[1])):
+        if math.sqrt(variance) >= abs(value):
+            raise FitError(f"{name} = {value:.4g} +- {math.sqrt(variance):.2g}: the uncertainty is larger than the value, "
+                           "so the data do not determine it")
 
 
 def fit_measurements(protocol: Protocol, data: Measurements) -> Fit:
@@ -436,6 +468,8 @@ def fit_measurements(protocol: Protocol, data: Measurements) -> Fit:
             result = _fit_sample(model, obs, protocol.omega[0])
         except SolverError as exc:
             raise SolverError(f"sample {sample}: {exc}") from None
+        except FitError as exc:
+            raise FitError(f"sample {sample}: {exc}") from None
         omega, ratio, cov = result.omega, result.ratio, result.covariance
         rigidity = ratio * nominal_value
         var_omega, var_ratio, cov_or = cov[0, 0], cov[1, 1], cov[0, 1]
@@ -535,12 +569,8 @@ def synthesize_curve(protocol: Protocol, omega: float, strains, noise: float, *,
 # -- files -------------------------------------------------------------------------------------
 def load_protocol_with_units(path: str | Path, overrides=()) -> Protocol:
     """Read a protocol file whose omega may come from ``units.adhesion_energy`` (see :func:`virtlab.units.resolve_omega`)."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except (FileNotFoundError, IsADirectoryError):
-        raise InputError(str(path), "no such protocol file") from None
-    data = _schema.apply_overrides(_schema.read_yaml_text(text, str(path)), list(overrides))
+    raw, _ = _schema.read_yaml_file(path, "protocol")
+    data = _schema.apply_overrides(raw, list(overrides))
     data = resolve_omega(data)
     if data.get("omega") is None:
         data["omega"] = 2.0  # only a starting guess for the fit
@@ -548,13 +578,19 @@ def load_protocol_with_units(path: str | Path, overrides=()) -> Protocol:
 
 
 def compare_files(protocol_path: str | Path, data_path: str | Path, out_dir: str | Path, overrides=()) -> Fit:
-    """Read a protocol and a data CSV, fit, and write the comparison report into ``out_dir``."""
+    """Read a protocol and a data CSV, fit, and write the comparison report into ``out_dir``.
+
+    Everything is checked before anything is written; a degenerate or non-physical fit
+    raises :class:`~virtlab.errors.FitError` and writes nothing.
+    """
+    from ..outputs import check_output_folder
     from ._compare_report import write_comparison_report
 
     protocol = load_protocol_with_units(protocol_path, overrides)
     if protocol.units is None:
         raise InputError("units", f"{protocol_path} has no units: block; measured data need the cell size and rigidity")
     data = read_measurements(data_path, unit_system(protocol.units))
+    check_output_folder(out_dir, "compare")
     fit = fit_measurements(protocol, data)
     write_comparison_report(fit, out_dir)
     return fit

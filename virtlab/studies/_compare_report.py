@@ -10,6 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..outputs import building  # noqa: E402
 from ._compare import Fit  # noqa: E402
 from ._report import _markdown_table  # noqa: E402
 
@@ -68,9 +69,16 @@ def _residuals(fit: Fit, path: Path) -> None:
 
 def write_comparison_report(fit: Fit, out_dir: str | Path) -> Path:
     """Write ``report.md``, ``fit_parameters.csv``, ``comparison.csv``, ``model_curves.csv``,
-    ``overlay.png`` and ``residuals.png`` into ``out_dir``; return the markdown path."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    ``overlay.png`` and ``residuals.png`` into ``out_dir``; return the markdown path.
+
+    The folder is built in a temporary sibling and swapped in (:func:`virtlab.outputs.building`):
+    it must be new, empty or made by ``compare`` before."""
+    with building(out_dir, "compare") as tmp:
+        _write(fit, tmp)
+    return Path(out_dir) / "report.md"
+
+
+def _write(fit: Fit, out_dir: Path) -> None:
     fit.parameters.to_csv(out_dir / "fit_parameters.csv", index=False)
     fit.comparison.to_csv(out_dir / "comparison.csv", index=False)
     if len(fit.model_curves):
@@ -101,6 +109,4 @@ def write_comparison_report(fit: Fit, out_dir: str | Path) -> Path:
     lines += ["## Overlay", "", "![measured and fitted model](overlay.png)", "",
               "## Residuals", "", "![normalised residuals](residuals.png)", "",
               "## Measured against predicted", "", _markdown_table(fit.comparison, max_rows=60), ""]
-    report = out_dir / "report.md"
-    report.write_text("\n".join(lines))
-    return report
+    (out_dir / "report.md").write_text("\n".join(lines))

@@ -1,12 +1,15 @@
 """The study report: markdown and figures drawn from the results table alone.
 
-``write_study_report(out_dir)`` reads the store (``study.sqlite``) and rewrites ``report.md``
-and ``figures/*.png``; nothing is rerun, so a report can be regenerated at any time
-(``virtlab study-report DIR``).
+``write_study_report(DIR)`` reads the store (``study.sqlite``) and rewrites the tables,
+``report.md`` and ``figures/*.png``; nothing is rerun, so a report can be regenerated at any
+time (``virtlab study-report DIR``).  Into the sweep's own folder it writes under the
+folder's lock, file by file (each atomically); into another folder (``--out``) it builds the
+whole folder and swaps it in (:func:`virtlab.outputs.building`).
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import matplotlib
@@ -16,7 +19,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from ._store import STORE_NAME, StudyStore, param_column  # noqa: E402
+from ._sweep import export_tables  # noqa: E402
+
+from ..outputs import building, check_output_folder, replace_file  # noqa: E402
+from ._store import StoreLock, StudyStore, check_store, param_column  # noqa: E402
 
 QUANTITIES = {
     "youngs_modulus": "Young's modulus $Y = K R_0/H_0$ (Eq. 33)",
@@ -28,11 +34,6 @@ QUANTITIES = {
     "failure_pressure": "failure pressure $P_m$",
 }
 _DPI = 110
-
-
-def _store_path(store_or_dir: str | Path) -> Path:
-    path = Path(store_or_dir)
-    return path if path.suffix == ".sqlite" else path / STORE_NAME
 
 
 def _numeric(column: pd.Series) -> tuple[pd.Series, str] | None:
@@ -108,8 +109,9 @@ def _figure(done: pd.DataFrame, x_name: str, dimensions: list[str], path: Path) 
         fig.tight_layout(rect=(0, 0.04 * int(np.ceil(len(handles) / 3)), 1, 1))
     else:
         fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=_DPI)
+    path.parent.mkdir(exist_ok=True)
+    with replace_file(path) as tmp:
+        fig.savefig(tmp, dpi=_DPI, format="png")
     plt.close(fig)
     return present
 
@@ -135,32 +137,53 @@ def _markdown_table(frame: pd.DataFrame, max_rows: int = 20) -> str:
 
 
 def write_study_report(store_or_dir: str | Path, out_dir: str | Path | None = None) -> Path:
-    """Regenerate ``report.md`` and ``figures/`` of a study from its store.
+    """Regenerate a study's tables, ``report.md`` and ``figures/`` from its store (nothing is rerun).
 
     Parameters
     ----------
     store_or_dir : path
         The study folder or its ``study.sqlite``.
     out_dir : path, optional
-        Where to write (default: the folder of the store).
+        Where to write (default: the folder of the store, which must be the sweep's own,
+        and is locked while writing).  Another folder is built whole and swapped in; it must
+        be new, empty or made by ``study-report`` before.
 
     Returns
     -------
     Path
         The markdown file.
-    """
-    from ..errors import InputError
 
-    store_path = _store_path(store_or_dir)
-    if not store_path.exists():
-        raise InputError(str(store_or_dir), f"no study store ({STORE_NAME}) here; run `virtlab sweep STUDY.yaml` first")
-    out_dir = Path(out_dir) if out_dir is not None else store_path.parent
-    with StudyStore(store_path) as store:
-        results = store.results()
-        points = store.points()
-        dimensions = store.dimensions()
-        name = store.meta("name", store_path.parent.name)
-        description = store.meta("description", "")
+    Raises
+    ------
+    InputError
+        no store, an empty or damaged store, a folder virtlab may not write, a folder in use.
+    """
+    field = str(store_or_dir)
+    path = check_store(store_or_dir, field)
+    if out_dir is None or os.path.realpath(out_dir) == os.path.realpath(path.parent):
+        folder = check_output_folder(path.parent, "sweep")
+        with StoreLock(folder, "study-report"), StudyStore(path) as store:
+            return export_study(store, folder)
+    out = check_output_folder(out_dir, "study-report")
+    with StudyStore(path, readonly=True) as store, building(out, "study-report") as tmp:
+        export_tables(store, tmp)
+        _write_report(store, tmp, shown=out)
+    return out / "report.md"
+
+
+def export_study(store: StudyStore, out_dir: str | Path) -> Path:
+    """Write the tables (:func:`export_tables`) and the report into a study's folder; return the report."""
+    export_tables(store, out_dir)
+    return _write_report(store, Path(out_dir), shown=Path(out_dir))
+
+
+def _write_report(store: StudyStore, out_dir: Path, *, shown: Path) -> Path:
+    """``report.md`` and ``figures/`` in ``out_dir``; ``shown`` is the folder named in the text."""
+    results = store.results()
+    points = store.points()
+    dimensions = store.dimensions()
+    name = store.meta("name", store.path.parent.name)
+    description = store.meta("description", "")
     done = results[results["status"] == "done"]
     counts = points["status"].value_counts()
     lines = [f"# Study {name}", ""]
@@ -171,7 +194,7 @@ def write_study_report(store_or_dir: str | Path, out_dir: str | Path | None = No
         f"{counts.get('pending', 0)} pending. Parameters varied: {', '.join(dimensions) or '(none)'}.",
         "",
         "Every number and figure below is drawn from `results.parquet` (the store's results table); "
-        "regenerate with `virtlab study-report " + str(out_dir) + "` without rerunning any point.",
+        "regenerate with `virtlab study-report " + str(shown) + "` without rerunning any point.",
         "",
     ]
     if "youngs_modulus_Pa" in results or "youngs_modulus_N_per_m" in results or "bulk_modulus_Pa" in results:
@@ -189,6 +212,6 @@ def write_study_report(store_or_dir: str | Path, out_dir: str | Path | None = No
     columns = list(dict.fromkeys(c for c in columns if c in done))
     lines += ["## Results (first 20 rows)", "", _markdown_table(done[columns]), ""]
     report = out_dir / "report.md"
-    out_dir.mkdir(parents=True, exist_ok=True)
-    report.write_text("\n".join(lines))
+    with replace_file(report) as tmp:
+        tmp.write_text("\n".join(lines))
     return report

@@ -15,8 +15,12 @@ results and report can be regenerated from the store alone.  ``meta``: the study
 from __future__ import annotations
 
 import contextlib
+import datetime as _dt
+import errno
 import json
 import math
+import os
+import socket
 import sqlite3
 import time
 from dataclasses import dataclass
@@ -27,9 +31,14 @@ import numpy as np
 import pandas as pd
 
 from .. import __version__
+from ..errors import InputError
 from ..measure import SUMMARY_COLUMNS
 
 STORE_NAME = "study.sqlite"
+LOCK_NAME = ".virtlab-lock"
+"""The lock file beside the store: ``fcntl.flock`` by the process using the store, with its pid, host and start."""
+_SQLITE_HEADER = b"SQLite format 3\x00"
+_TABLES = {"points", "plan", "meta"}
 _TEXT_COLUMNS = {"lattice", "failure_point"}
 POINT_COLUMNS = ("point", "key", "status", "error", "run_count", "wall_time", "finished_at", "worker")
 _SCHEMA = """
@@ -87,12 +96,125 @@ def param_column(name: str) -> str:
     return "param_" + name.replace(".", "_")
 
 
+def store_path(store_or_dir: str | Path) -> Path:
+    """The ``study.sqlite`` of a study folder (or the path itself if it names a ``.sqlite`` file)."""
+    path = Path(store_or_dir)
+    return path if path.suffix == ".sqlite" else path / STORE_NAME
+
+
+def check_store(store_or_dir: str | Path, field: str) -> Path:
+    """A store that exists, is a study store and has points; read only (nothing is created or changed).
+
+    Raises
+    ------
+    InputError
+        one line: no store here, not an SQLite file (corrupt, empty, another file), not a
+        study store (missing tables), or a store without points.
+    """
+    path = store_path(store_or_dir)
+    hint = "run `virtlab sweep STUDY.yaml` first"
+    if not path.exists():
+        raise InputError(field, f"no study store ({STORE_NAME}) here; {hint}")
+    if not path.is_file():
+        raise InputError(field, f"{path} is not a file; a study store is an SQLite file made by `virtlab sweep`")
+    try:
+        with open(path, "rb") as handle:
+            header = handle.read(len(_SQLITE_HEADER))
+    except OSError as exc:
+        raise InputError(field, f"cannot read {path} ({exc.strerror})") from None
+    if header != _SQLITE_HEADER:
+        what = "is empty" if not header else "is not an SQLite database (corrupt, or another kind of file)"
+        raise InputError(field, f"{path} {what}; a study store is made by `virtlab sweep`")
+    try:
+        db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True, timeout=5.0)
+        try:
+            tables = {name for (name,) in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            if not _TABLES <= tables:
+                raise InputError(field, f"{path} is an SQLite file but not a study store (no {', '.join(sorted(_TABLES - tables))} table)")
+            planned = db.execute("SELECT count(*) FROM plan").fetchone()[0]
+            db.execute("SELECT key, params, status, summary FROM points LIMIT 1").fetchall()
+        finally:
+            db.close()
+    except sqlite3.DatabaseError as exc:
+        raise InputError(field, f"{path} is a damaged study store ({exc}); rerun the sweep into a new folder") from None
+    if planned == 0:
+        raise InputError(field, f"{path} holds no points; {hint}")
+    return path
+
+
+class StoreLock:
+    """Exclusive use of a study folder by one process: ``fcntl.flock`` on its :data:`LOCK_NAME`.
+
+    The holder writes its pid, host, command and start time into the lock file; a second
+    process that cannot take the lock within ``wait`` seconds gets an :class:`InputError`
+    naming the holder (exit 2).  The lock goes with the process (a ``kill -9`` frees it).
+    """
+
+    def __init__(self, folder: str | Path, command: str, *, wait: float = 0.0, field: str = "--out"):
+        self.path = Path(folder) / LOCK_NAME
+        self.command = command
+        self.wait = wait
+        self.field = field
+        self._fd: int | None = None
+
+    def holder(self) -> str:
+        """Who holds the lock, from the lock file (as much as it says)."""
+        try:
+            with open(self.path, "rb") as handle:
+                info = json.loads(handle.read(4096).decode("utf-8", "replace") or "{}")
+        except (OSError, ValueError):
+            info = {}
+        if not isinstance(info, dict) or "pid" not in info:
+            return "another virtlab process"
+        return (f"`virtlab {info.get('command', '?')}` (pid {info.get('pid')} on {info.get('host', '?')}, "
+                f"started {info.get('started', '?')})")
+
+    def __enter__(self) -> "StoreLock":
+        import fcntl
+
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o644)
+        deadline = time.monotonic() + max(self.wait, 0.0)
+        while True:  # bounded by the deadline
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except OSError as exc:
+                if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                    os.close(fd)
+                    raise InputError(self.field, f"cannot lock {self.path} ({exc.strerror})") from None
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    os.close(fd)
+                    waited = f" after waiting {self.wait:g} s" if self.wait > 0 else ""
+                    raise InputError(self.field, f"{self.path.parent} is in use by {self.holder()}{waited}; let it finish, "
+                                     "or pass --wait SECONDS to wait for it") from None
+                time.sleep(min(0.2, left))
+        info = {"command": self.command, "pid": os.getpid(), "host": socket.gethostname(),
+                "started": _dt.datetime.now().astimezone().isoformat(timespec="seconds")}
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps(info).encode(), 0)
+        self._fd = fd
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import fcntl
+
+        if self._fd is not None:
+            os.ftruncate(self._fd, 0)
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None
+
+
 class StudyStore:
     """A study's SQLite store.  Open with a file path or the study's output folder."""
 
-    def __init__(self, path: str | Path):
-        path = Path(path)
-        self.path = path / STORE_NAME if path.suffix != ".sqlite" else path
+    def __init__(self, path: str | Path, *, readonly: bool = False):
+        self.path = store_path(path)
+        if readonly:  # an existing store (see check_store), read without writing anything
+            self._db = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True, timeout=30.0,
+                                       isolation_level=None)
+            return
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
         self._db.execute("PRAGMA journal_mode=WAL")

@@ -35,13 +35,13 @@ import numpy as np
 from .. import __version__
 from ..errors import InputError, quote
 from ..protocols import _schema
+from ._limits import MAX_POINTS, MAX_POINTS_CEILING
 
 Combine = Literal["grid", "zip"]
 PROTOCOL_DIMENSION = "protocol_file"
 
 _TOP_KEYS = {"name", "description", "protocol", "set", "vary", "combine", "store_curve"}
 _RANGES = {"linspace", "geomspace", "arange"}
-_MAX_POINTS = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -97,29 +97,42 @@ def _as_python(value: Any) -> Any:
     return value
 
 
-def expand_values(field: str, spec: Any) -> list[Any]:
-    """A list of values from a list, a single value or a ``{linspace|geomspace|arange: [...]}`` range."""
+def _count(field: str, count: int, max_points: int) -> int:
+    if count > max_points:
+        raise InputError(field, f"gives {count} values; a study has at most {max_points} points "
+                         "(raise the limit with `virtlab sweep --max-points N`)")
+    return count
+
+
+def expand_values(field: str, spec: Any, max_points: int = MAX_POINTS) -> list[Any]:
+    """A list of values from a list, a single value or a ``{linspace|geomspace|arange: [...]}`` range.
+
+    The number of values is checked against ``max_points`` before any array is built.
+    """
     if isinstance(spec, dict):
         if len(spec) != 1 or next(iter(spec)) not in _RANGES:
             raise InputError(field, f"a range is one of {', '.join(sorted(_RANGES))}, e.g. {{geomspace: [1.1, 50, 20]}}; got {quote(spec)}")
         (kind, args), = spec.items()
-        if not isinstance(args, list) or len(args) != 3 or not all(
-            isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in args
-        ):
-            raise InputError(f"{field}.{kind}", f"expected three numbers [start, stop, {'step' if kind == 'arange' else 'count'}], got {quote(args)}")
-        start, stop, third = args
+        numbers = [_schema.finite_float(a) for a in args] if isinstance(args, list) else []
+        if len(numbers) != 3 or any(n is None for n in numbers):
+            raise InputError(f"{field}.{kind}", f"expected three finite numbers [start, stop, {'step' if kind == 'arange' else 'count'}], got {quote(args)}")
+        start, stop, third = numbers
         if kind == "arange":
-            if third <= 0 or (stop - start) / third > _MAX_POINTS:
-                raise InputError(f"{field}.arange", f"the step must be > 0 and give at most {_MAX_POINTS} values; got {quote(third)}")
+            if third <= 0:
+                raise InputError(f"{field}.arange", f"the step must be > 0; got {quote(args[2])}")
+            span = (stop - start) / third
+            _count(f"{field}.arange", math.ceil(span) if math.isfinite(span) else max_points + 1, max_points)
             values = np.arange(start, stop, third)
         else:
-            if isinstance(third, float) and not third.is_integer() or third < 1:
-                raise InputError(f"{field}.{kind}", f"the count must be a whole number >= 1, got {quote(third)}")
+            if not third.is_integer() or third < 1:
+                raise InputError(f"{field}.{kind}", f"the count must be a whole number >= 1, got {quote(args[2])}")
+            count = _count(f"{field}.{kind}", int(third), max_points)
             if kind == "geomspace" and (start <= 0 or stop <= 0):
-                raise InputError(f"{field}.geomspace", f"both ends must be > 0, got {quote(start)} and {quote(stop)}")
-            values = (np.geomspace if kind == "geomspace" else np.linspace)(start, stop, int(third))
+                raise InputError(f"{field}.geomspace", f"both ends must be > 0, got {quote(args[0])} and {quote(args[1])}")
+            values = (np.geomspace if kind == "geomspace" else np.linspace)(start, stop, count)
         out = [_as_python(v) for v in values]
     elif isinstance(spec, list):
+        _count(field, len(spec), max_points)
         out = [_as_python(v) for v in spec]
     else:
         out = [_as_python(spec)]
@@ -132,8 +145,8 @@ def _read_mapping(path: Path) -> tuple[dict[str, Any], str]:
     return _schema.read_yaml_file(path, "study")
 
 
-def load_study(path: str | Path) -> Study:
-    """Read a study file and expand it into points.
+def load_study(path: str | Path, *, max_points: int = MAX_POINTS) -> Study:
+    """Read a study file and expand it into points (at most ``max_points``, checked before building them).
 
     Raises
     ------
@@ -143,6 +156,8 @@ def load_study(path: str | Path) -> Study:
         invalid (e.g. ``omega <= 1`` in a grid) is not an error here: it fails when run and
         is recorded with its message.
     """
+    if isinstance(max_points, bool) or not isinstance(max_points, int) or not 1 <= max_points <= MAX_POINTS_CEILING:
+        raise InputError("--max-points", f"got {quote(max_points)}; allowed: a whole number from 1 to {MAX_POINTS_CEILING}")
     path = Path(path)
     data, text = _read_mapping(path)
     extra = sorted(set(data) - _TOP_KEYS)
@@ -168,20 +183,21 @@ def load_study(path: str | Path) -> Study:
     if sources is None:
         raise InputError("protocol", "missing; give the protocol file (relative to the study file) or a list of them")
     sources = sources if isinstance(sources, list) else [sources]
-    if not sources or not all(isinstance(s, str) for s in sources):
+    if not sources or not all(isinstance(s, str) and s for s in sources):
         raise InputError("protocol", f"expected a path or a list of paths, got {quote(data.get('protocol'))}")
+    _count("protocol", len(sources), max_points)
     bases: dict[str, dict[str, Any]] = {}
-    for source in sources:
-        protocol_path = (path.parent / source).resolve()
+    for source in dict.fromkeys(sources):
+        protocol_path = path.parent / source
         try:
-            protocol_text = protocol_path.read_text()
-        except (FileNotFoundError, IsADirectoryError):
-            raise InputError("protocol", f"no such protocol file {quote(source)} (looked in {protocol_path.parent})") from None
-        raw = _schema.read_yaml_text(protocol_text, source)
+            raw, _ = _schema.read_yaml_file(protocol_path, "protocol")
+        except InputError as exc:
+            reason = str(exc).removeprefix(f"{exc.field}: ") if exc.field == str(protocol_path) else str(exc)
+            raise InputError("protocol", f"{quote(source)} (in {path.parent}): {reason}") from None
         bases[source] = _with_overrides(raw, fixed, field="set")
         _check_base(bases[source], source, varied=set(vary) | {k.split(".")[0] for k in vary})
 
-    dimensions = {key: expand_values(f"vary.{key}", spec) for key, spec in vary.items()}
+    dimensions = {key: expand_values(f"vary.{key}", spec, max_points) for key, spec in vary.items()}
     if len(sources) > 1:
         dimensions = {PROTOCOL_DIMENSION: list(sources), **dimensions}
     if PROTOCOL_DIMENSION in vary:
@@ -194,8 +210,9 @@ def load_study(path: str | Path) -> Study:
         combos = list(zip(*dimensions.values()))
     else:
         total = math.prod(len(v) for v in dimensions.values())
-        if total > _MAX_POINTS:
-            raise InputError("vary", f"the grid has {total} points; at most {_MAX_POINTS}")
+        if total > max_points:
+            raise InputError("vary", f"the grid has {total} points; a study has at most {max_points} "
+                             "(raise the limit with `virtlab sweep --max-points N`)")
         combos = list(itertools.product(*dimensions.values()))
 
     points, seen = [], {}

@@ -9,14 +9,25 @@ the store, one transaction per point, so:
 * a failed point (``InputError``, ``SolverError``, anything else) is stored with its message
   and the sweep goes on;
 * a local worker process that dies breaks the pool: the unfinished points are resubmitted
-  to a fresh pool (a few times), a Dask cluster reschedules them itself.
+  to a fresh pool (a few times), a Dask cluster reschedules them itself; a point whose Dask
+  worker died too often (``KilledWorker``) is stored as failed and the sweep goes on;
+* the folder is claimed (:func:`virtlab.outputs.claim_folder`: made by ``sweep`` for this
+  study, or new) and locked (:class:`StoreLock`) before the store is opened; a second sweep
+  on it is refused with the holder's pid, host and start time (or waits, ``wait``);
+* local workers die with the driver: they ignore Ctrl-C (the driver stops them) and are
+  killed when the driver dies, even by ``kill -9`` (``PR_SET_PDEATHSIG`` on Linux, and a
+  watcher thread that polls the parent pid elsewhere).
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import os
+import re
+import signal
 import socket
+import sys
+import threading
 import time
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -24,11 +35,16 @@ from pathlib import Path
 
 import pandas as pd
 
-from ..errors import InputError, SolverError
-from ._store import PointOutcome, StudyStore, _records
+from ..errors import InputError, SolverError, quote
+from ..outputs import check_output_folder, claim_folder, replace_file
+from ._limits import MAX_WORKERS
+from ._store import PointOutcome, StoreLock, StudyStore, _records
 from ._study import Point, Study
 
 _POOL_RESTARTS = 3
+_PARENT_POLL_SECONDS = 0.5
+_CONNECT_SECONDS = 10.0
+_ADDRESS = re.compile(r"^(?:(?:tcp|tls|ucx|ws|wss)://)?(?:\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):(\d{1,5})/?$|^inproc://\S+$")
 
 
 def run_point(point: Point, store_curve: bool = False) -> PointOutcome:
@@ -38,7 +54,7 @@ def run_point(point: Point, store_curve: bool = False) -> PointOutcome:
     from ..units import resolve_omega
 
     started_at, started = time.time(), time.perf_counter()
-    worker = f"{socket.gethostname()}:{os.getpid()}"
+    worker = _worker_name()
     try:
         protocol = Protocol.from_dict(resolve_omega(point.protocol))
         result = run(protocol)
@@ -51,6 +67,15 @@ def run_point(point: Point, store_curve: bool = False) -> PointOutcome:
     curve = _records(result.curve) if store_curve else None
     return PointOutcome(point.key, "done", None, _records(result.summary), curve, started_at,
                         time.perf_counter() - started, worker)
+
+
+def _worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _failed_outcome(point: Point, message: str) -> PointOutcome:
+    """A point that never returned (its worker died): stored as failed with the reason."""
+    return PointOutcome(point.key, "failed", message, None, None, time.time(), 0.0, "?")
 
 
 @dataclass(frozen=True)
@@ -80,6 +105,7 @@ def run_study(
     progress: bool = True,
     retry_failed: bool = False,
     export: bool = True,
+    wait: float = 0.0,
 ) -> SweepResult:
     """Run the unfinished points of a study and export its tables.
 
@@ -101,14 +127,36 @@ def run_study(
     export : bool
         Write the tables and the study report at the end (not after Ctrl-C: the store keeps
         every finished point, and ``virtlab study-report`` or a rerun writes them).
+    wait : float
+        Seconds to wait for another process using the folder (default: refuse at once).
 
     Returns
     -------
     SweepResult
         Counts, whether it was interrupted (Ctrl-C) and the results table.
+
+    Raises
+    ------
+    InputError
+        before anything is made: a folder that is not this study's sweep folder, a bad
+        ``workers`` or scheduler address, an unreachable scheduler; a folder in use by
+        another process.
     """
     started = time.perf_counter()
-    out_dir = Path(out_dir)
+    check_workers(workers)
+    out_dir = check_output_folder(out_dir, "sweep", study=study.name)  # before anything is made
+    client, own_client = _connect(scheduler) if scheduler is not None else (None, False)
+    try:
+        out_dir = claim_folder(out_dir, "sweep", study=study.name)
+        with StoreLock(out_dir, "sweep", wait=wait):
+            return _sweep(study, out_dir, started, workers, client, progress, retry_failed, export)
+    finally:
+        if own_client:
+            client.close()
+
+
+def _sweep(study: Study, out_dir: Path, started: float, workers, client, progress: bool, retry_failed: bool,
+           export: bool) -> SweepResult:
     store = StudyStore(out_dir)
     try:
         store.set_plan(study)
@@ -126,8 +174,8 @@ def run_study(
         interrupted = False
         try:
             if todo:
-                if scheduler is not None:
-                    _run_on_dask(todo, study.store_curve, scheduler, commit, bar)
+                if client is not None:
+                    _run_on_dask(todo, study.store_curve, client, commit, bar)
                 else:
                     _run_on_processes(todo, study.store_curve, workers, commit, bar)
         except KeyboardInterrupt:
@@ -136,26 +184,67 @@ def run_study(
             bar.close()
         results = store.results()
         if export and not interrupted:  # after Ctrl-C, exit quickly: the store has every finished point
-            export_tables(store, out_dir)
-            from ._report import write_study_report
+            from ._report import export_study  # matplotlib only now
 
-            write_study_report(out_dir)
+            export_study(store, out_dir)
     finally:
         store.close()
     return SweepResult(out_dir, len(study.points), skipped, counts["computed"], counts["failed"], interrupted,
                        time.perf_counter() - started, results)
 
 
+def check_workers(workers: int | None) -> None:
+    """``workers`` is None or a whole number from 1 to :data:`MAX_WORKERS`."""
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS):
+        raise InputError("--workers", f"got {quote(workers)}; allowed: a whole number from 1 to {MAX_WORKERS}")
+
+
+def check_scheduler_address(address: str) -> str:
+    """A Dask scheduler address: ``tcp://host:port`` (also tls, ucx, ws, wss, or ``host:port``), or ``inproc://...``."""
+    if not isinstance(address, str) or len(address) > 300 or not _ADDRESS.match(address.strip()):
+        raise InputError("--scheduler", f"{quote(address)} is not a scheduler address; give e.g. tcp://127.0.0.1:8786")
+    match = _ADDRESS.match(address.strip())
+    if match.group(1) is not None and not 1 <= int(match.group(1)) <= 65535:
+        raise InputError("--scheduler", f"port {match.group(1)} is not in 1..65535")
+    return address.strip()
+
+
+def _connect(scheduler):
+    """A connected Dask client (and whether it is ours to close); refusals are InputErrors, nothing is made."""
+    if hasattr(scheduler, "submit"):
+        return scheduler, False
+    address = check_scheduler_address(scheduler)
+    bare = address.split("://", 1)[-1].rstrip("/")
+    if address.startswith("tcp://") or "://" not in address:
+        host, port = bare.rsplit(":", 1)
+        try:  # a refused or unroutable address answers at once here; Client would retry for the whole timeout
+            socket.create_connection((host.strip("[]"), int(port)), timeout=_CONNECT_SECONDS).close()
+        except OSError as exc:
+            raise InputError("--scheduler", f"cannot reach the Dask scheduler at {address} ({exc.strerror or exc}); is it running?") from None
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise InputError("--scheduler", "needs dask.distributed (pip install 'dask[distributed]')") from None
+    try:
+        return Client(address, timeout=f"{_CONNECT_SECONDS:g}s"), True
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise InputError("--scheduler", f"cannot connect to the Dask scheduler at {address}: {quote(str(exc), 200)[1:-1]}") from None
+
+
 def export_tables(store: StudyStore, out_dir: str | Path) -> None:
     """Write ``results.parquet``/``results.csv`` (and ``curves.parquet``) and ``points.csv`` from the store."""
     out_dir = Path(out_dir)
     results = _uniform_param_columns(store.results())
-    results.to_parquet(out_dir / "results.parquet", index=False)
-    results.to_csv(out_dir / "results.csv", index=False)
-    store.points().to_csv(out_dir / "points.csv", index=False)
+    with replace_file(out_dir / "results.parquet") as tmp:
+        results.to_parquet(tmp, index=False)
+    with replace_file(out_dir / "results.csv") as tmp:
+        results.to_csv(tmp, index=False)
+    with replace_file(out_dir / "points.csv") as tmp:
+        store.points().to_csv(tmp, index=False)
     curves = store.curves()
     if len(curves):
-        curves.to_parquet(out_dir / "curves.parquet", index=False)
+        with replace_file(out_dir / "curves.parquet") as tmp:
+            curves.to_parquet(tmp, index=False)
 
 
 def _uniform_param_columns(results):
@@ -183,11 +272,42 @@ def _progress(total: int, done: int, name: str, show: bool):
     return tqdm(total=total, initial=done, desc=name, unit="point", dynamic_ncols=True)
 
 
+def _worker_init(parent: int) -> None:
+    """In each local worker: leave Ctrl-C to the driver, and die when the driver dies (even by kill -9)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the driver died before the signal was set
+        os._exit(1)
+
+    def watch() -> None:  # elsewhere (and as a second guard): poll the parent; ends with the process
+        while os.getppid() == parent:
+            time.sleep(_PARENT_POLL_SECONDS)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="virtlab-parent-watch", daemon=True).start()
+
+
+def _stop_pool(pool: cf.ProcessPoolExecutor) -> None:
+    """Stop at once: cancel what has not started and terminate the workers running points."""
+    for process in list((getattr(pool, "_processes", None) or {}).values()):  # no public handle on them
+        try:
+            process.terminate()
+        except (OSError, AttributeError, ValueError):
+            pass
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
 def _run_on_processes(todo: list[Point], store_curve: bool, workers: int | None, commit, bar) -> None:
-    workers = workers or os.cpu_count() or 1
+    workers = min(workers or os.cpu_count() or 1, len(todo), MAX_WORKERS)
     remaining = {p.key: p for p in todo}
     for _ in range(_POOL_RESTARTS + 1):
-        pool = cf.ProcessPoolExecutor(max_workers=workers)
+        pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(os.getpid(),))
         futures = {pool.submit(run_point, p, store_curve): p for p in remaining.values()}
         try:
             for future in cf.as_completed(futures):
@@ -199,8 +319,8 @@ def _run_on_processes(todo: list[Point], store_curve: bool, workers: int | None,
                 commit(point, outcome)
                 remaining.pop(point.key)
                 bar.update(1)
-        except KeyboardInterrupt:
-            pool.shutdown(wait=False, cancel_futures=True)
+        except BaseException:
+            _stop_pool(pool)
             raise
         pool.shutdown(wait=True, cancel_futures=True)
         if not remaining:
@@ -209,27 +329,27 @@ def _run_on_processes(todo: list[Point], store_curve: bool, workers: int | None,
                       "(rerun the sweep to resume; a point that kills its worker may exhaust memory)")
 
 
-def _run_on_dask(todo: list[Point], store_curve: bool, scheduler, commit, bar) -> None:
+def _run_on_dask(todo: list[Point], store_curve: bool, client, commit, bar) -> None:
+    from dask.distributed import as_completed
+    from distributed.scheduler import KilledWorker
+
+    keys = [f"virtlab-point-{p.key}" for p in todo]
+    by_key = dict(zip(keys, todo))
+    futures = client.map(run_point, todo, store_curve=store_curve, key=keys, pure=False)
     try:
-        from dask.distributed import Client, as_completed
-    except ImportError:
-        raise InputError("--scheduler", "needs dask.distributed (pip install 'dask[distributed]')") from None
-    own = not hasattr(scheduler, "submit")
-    try:
-        client = Client(scheduler, timeout="10s") if own else scheduler
-    except (OSError, TimeoutError) as exc:
-        raise InputError("--scheduler", f"cannot connect to the Dask scheduler at {scheduler!r}: {exc}") from None
-    try:
-        by_key = {p.key: p for p in todo}
-        futures = client.map(run_point, todo, store_curve=store_curve, key=[f"virtlab-point-{p.key}" for p in todo], pure=False)
-        try:
-            for future in as_completed(futures):
+        for future in as_completed(futures):
+            point = by_key[future.key]
+            try:
                 outcome = future.result()
-                commit(by_key[outcome.key], outcome)
-                bar.update(1)
-        except KeyboardInterrupt:
-            client.cancel(futures)
-            raise
-    finally:
-        if own:
-            client.close()
+            except KilledWorker as exc:
+                outcome = _failed_outcome(point, f"KilledWorker: the Dask workers running this point died ({exc}); "
+                                          "rerun with --retry-failed to try again")
+            commit(point, outcome)
+            bar.update(1)
+    except KeyboardInterrupt:
+        client.cancel(futures)
+        raise
+    except (OSError, TimeoutError) as exc:
+        client.cancel(futures)
+        raise SolverError(f"lost the Dask scheduler ({type(exc).__name__}: {exc}); finished points are stored, "
+                          "rerun the sweep to resume") from None
