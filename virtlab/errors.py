@@ -26,6 +26,8 @@ def _bounded_repr(value: Any, limit: int, depth: int = 0) -> str:
     """``repr`` of at most about ``limit`` characters, without rendering large containers whole."""
     if depth > 8:
         return "..."
+    if type(value).__module__ == "numpy" and hasattr(value, "item") and getattr(value, "ndim", 1) == 0:
+        value = value.item()  # a numpy scalar reads as the number it is
     if isinstance(value, (list, tuple)):
         opening, closing = ("[", "]") if isinstance(value, list) else ("(", ")")
         parts, used = [], 1

@@ -140,7 +140,7 @@ def check_output_folder(out: str | Path, command: str, *, study: str | None = No
                                  "give another folder")
             listed = marker.get("files")
             if isinstance(listed, list):
-                extra = [p for p in _listing(out) if p not in listed]
+                extra = sorted((p for p in _listing(out) if p not in listed), key=lambda p: p.endswith("/"))
                 if extra:
                     raise InputError(field, f"{out} holds {quote(extra[0])}, which virtlab did not write; move it "
                                      "out of the folder or give another folder")

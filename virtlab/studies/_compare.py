@@ -149,7 +149,7 @@ def read_measurements(path: str | Path, system: UnitSystem) -> Measurements:
             raise InputError(f"{path.name}: {header}", "contains an infinite value; measured values must be finite")
         if name in TABLE_QUANTITIES and (numbers.dropna() <= 0).any():
             bad = values[numbers <= 0].iloc[0]
-            raise InputError(f"{path.name}: {header}", f"{quote(bad)} is not > 0; a measured {name.replace('_', ' ')} is positive")
+            raise InputError(f"{path.name}: {header}", f"{quote(bad)} is not > 0; a measured {name} must be positive")
         target = _si_unit(name, system.form)
         if target is None:
             if unit not in (None, "", "1"):

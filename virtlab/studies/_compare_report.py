@@ -4,15 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..outputs import building  # noqa: E402
-from ._compare import Fit  # noqa: E402
-from ._report import _markdown_table  # noqa: E402
+from ..outputs import building
+from ._compare import Fit
+from ._report import _figure_object, _markdown_table, _viridis
 
 _DPI = 110
 
@@ -20,8 +16,9 @@ _DPI = 110
 def _overlay(fit: Fit, path: Path) -> None:
     comparison = fit.comparison
     curve = comparison[comparison["strain"].notna()]
-    fig, ax = plt.subplots(figsize=(6.0, 4.2))
-    colours = plt.cm.viridis(np.linspace(0.0, 0.85, max(1, len(fit.measurements.samples))))
+    fig = _figure_object(figsize=(6.0, 4.2))
+    ax = fig.subplots()
+    colours = _viridis()(np.linspace(0.0, 0.85, max(1, len(fit.measurements.samples))))
     if len(curve):
         quantity = curve["quantity"].iloc[0]
         unit = curve["unit"].iloc[0]
@@ -47,12 +44,12 @@ def _overlay(fit: Fit, path: Path) -> None:
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
 
 
 def _residuals(fit: Fit, path: Path) -> None:
     comparison = fit.comparison
-    fig, ax = plt.subplots(figsize=(6.0, 3.0))
+    fig = _figure_object(figsize=(6.0, 3.0))
+    ax = fig.subplots()
     x = comparison["strain"].to_numpy(dtype=float, na_value=np.nan)
     index = np.where(np.isnan(x), np.arange(len(x)), x)
     ax.axhline(0.0, color="grey", lw=1)
@@ -64,7 +61,6 @@ def _residuals(fit: Fit, path: Path) -> None:
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
 
 
 def write_comparison_report(fit: Fit, out_dir: str | Path) -> Path:

@@ -12,17 +12,12 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from ._sweep import export_tables  # noqa: E402
-
-from ..outputs import building, check_output_folder, replace_file  # noqa: E402
-from ._store import StoreLock, StudyStore, check_store, param_column  # noqa: E402
+from ..outputs import building, check_output_folder, replace_file
+from ._sweep import export_tables
+from ._store import StoreLock, StudyStore, check_store, param_column
 
 QUANTITIES = {
     "youngs_modulus": "Young's modulus $Y = K R_0/H_0$ (Eq. 33)",
@@ -34,6 +29,19 @@ QUANTITIES = {
     "failure_pressure": "failure pressure $P_m$",
 }
 _DPI = 110
+
+
+def _figure_object(**kwargs):
+    """A matplotlib ``Figure`` (no pyplot, no global backend; matplotlib is imported only when drawing)."""
+    from matplotlib.figure import Figure
+
+    return Figure(**kwargs)
+
+
+def _viridis():
+    import matplotlib
+
+    return matplotlib.colormaps["viridis"]
 
 
 def _numeric(column: pd.Series) -> tuple[pd.Series, str] | None:
@@ -77,8 +85,9 @@ def _figure(done: pd.DataFrame, x_name: str, dimensions: list[str], path: Path) 
     groups = list(done.groupby(others, sort=False, dropna=False)) if others else [((), done)]
     ncols = min(3, len(present))
     nrows = int(np.ceil(len(present) / ncols))
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.4 * nrows), squeeze=False)
-    colours = plt.cm.viridis(np.linspace(0.0, 0.9, max(len(groups), 1)))
+    fig = _figure_object(figsize=(4.2 * ncols, 3.4 * nrows))
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    colours = _viridis()(np.linspace(0.0, 0.9, max(len(groups), 1)))
     x_all = pd.to_numeric(done[x_col]).to_numpy(dtype=float)
     logx = bool(np.all(x_all > 0) and x_all.max() / x_all.min() > 20)
     for ax, quantity in zip(axes.flat, present):
@@ -112,7 +121,6 @@ def _figure(done: pd.DataFrame, x_name: str, dimensions: list[str], path: Path) 
     path.parent.mkdir(exist_ok=True)
     with replace_file(path) as tmp:
         fig.savefig(tmp, dpi=_DPI, format="png")
-    plt.close(fig)
     return present
 
 
@@ -162,10 +170,11 @@ def write_study_report(store_or_dir: str | Path, out_dir: str | Path | None = No
     path = check_store(store_or_dir, field)
     if out_dir is None or os.path.realpath(out_dir) == os.path.realpath(path.parent):
         folder = check_output_folder(path.parent, "sweep")
-        with StoreLock(folder, "study-report"), StudyStore(path) as store:
+        with StoreLock(folder, "study-report", field=field), StudyStore(path) as store:
             return export_study(store, folder)
     out = check_output_folder(out_dir, "study-report")
-    with StudyStore(path, readonly=True) as store, building(out, "study-report") as tmp:
+    with StoreLock(path.parent, "study-report", field=field), StudyStore(path, readonly=True) as store, \
+            building(out, "study-report") as tmp:
         export_tables(store, tmp)
         _write_report(store, tmp, shown=out)
     return out / "report.md"

@@ -102,6 +102,17 @@ def store_path(store_or_dir: str | Path) -> Path:
     return path if path.suffix == ".sqlite" else path / STORE_NAME
 
 
+def _read_only(path: Path, timeout: float) -> sqlite3.Connection:
+    """A connection that writes nothing, not even the WAL index files.
+
+    Without a ``-wal`` file no connection is writing (a WAL writer keeps one while open), so
+    the file is opened ``immutable``; with one, ``mode=ro`` shares the writer's index.
+    """
+    wal = path.with_name(path.name + "-wal")
+    query = "mode=ro" if wal.exists() else "mode=ro&immutable=1"
+    return sqlite3.connect(f"{path.resolve().as_uri()}?{query}", uri=True, timeout=timeout, isolation_level=None)
+
+
 def check_store(store_or_dir: str | Path, field: str) -> Path:
     """A store that exists, is a study store and has points; read only (nothing is created or changed).
 
@@ -126,7 +137,7 @@ def check_store(store_or_dir: str | Path, field: str) -> Path:
         what = "is empty" if not header else "is not an SQLite database (corrupt, or another kind of file)"
         raise InputError(field, f"{path} {what}; a study store is made by `virtlab sweep`")
     try:
-        db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True, timeout=5.0)
+        db = _read_only(path, timeout=5.0)
         try:
             tables = {name for (name,) in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
             if not _TABLES <= tables:
@@ -212,8 +223,7 @@ class StudyStore:
     def __init__(self, path: str | Path, *, readonly: bool = False):
         self.path = store_path(path)
         if readonly:  # an existing store (see check_store), read without writing anything
-            self._db = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True, timeout=30.0,
-                                       isolation_level=None)
+            self._db = _read_only(self.path, timeout=30.0)
             return
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
