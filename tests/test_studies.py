@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sqlite3
@@ -126,26 +127,77 @@ def test_sweep_of_200_points_locally_and_on_dask_gives_identical_tables(tmp_path
         assert (store.points()["run_count"] == 1).all()
 
 
-def test_killed_sweep_loses_no_finished_point_and_recomputes_none(tmp_path):
-    # 2000 loads per point (~40 ms each) on one worker: the kill lands mid-sweep
-    path = _study(tmp_path, "slow", set={"load.points": 2000, "output.shapes": 0}, vary={"omega": {"geomspace": [1.1, 50, 200]}})
-    out = tmp_path / "out"
-    command = [sys.executable, "-m", "virtlab", "sweep", str(path), "--out", str(out), "--workers", "1", "--quiet"]
-    proc = subprocess.Popen(command, cwd=tmp_path, start_new_session=True, stderr=subprocess.PIPE)
+def _wait_for(condition, what: str, timeout: float = 300.0, poll: float = 0.05):
+    """Poll ``condition()`` until it is truthy (generous timeout: a busy machine is slow, not wrong)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(poll)
+    raise AssertionError(f"not within {timeout:g} s: {what}")
+
+
+def _committed(out: Path) -> int:
+    """Points committed to the store of ``out`` so far, read without disturbing the sweep."""
     store_file = out / "study.sqlite"
-    committed_before_kill = 0
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and committed_before_kill < 20:
-        time.sleep(0.05)
-        if store_file.exists():
+    if not store_file.exists():
+        return 0
+    try:
+        with sqlite3.connect(f"{store_file.as_uri()}?mode=ro", uri=True, timeout=5) as db:
+            return db.execute("SELECT count(*) FROM points").fetchone()[0]
+    except sqlite3.OperationalError:
+        return 0
+
+
+def _children(pid: int) -> set[int]:
+    """Live (non-zombie) processes whose parent is ``pid`` (Linux /proc)."""
+    found = set()
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
             try:
-                with sqlite3.connect(store_file, timeout=5) as db:
-                    committed_before_kill = db.execute("SELECT count(*) FROM points").fetchone()[0]
-            except sqlite3.OperationalError:
-                pass
-    os.killpg(proc.pid, signal.SIGKILL)  # the driver and its workers, no chance to clean up
-    proc.wait()
-    assert proc.returncode == -signal.SIGKILL
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                found.add(int(entry.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"  # a zombie has exited; only its parent (init here) has not reaped it
+
+
+def _slow_study(tmp_path: Path, name: str = "slow", points: int = 200) -> Path:
+    # 2000 loads per point (~40 ms each): a sweep that is still running when the test acts on it
+    return _study(tmp_path, name, set={"load.points": 2000, "output.shapes": 0},
+                  vary={"omega": {"geomspace": [1.1, 50, points]}})
+
+
+def _sweep_process(path: Path, out: Path, *extra: str) -> subprocess.Popen:
+    command = [sys.executable, "-m", "virtlab", "sweep", str(path), "--out", str(out), "--quiet", *extra]
+    return subprocess.Popen(command, cwd=path.parent, start_new_session=True, stderr=subprocess.PIPE, text=True)
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads the process table in /proc")
+def test_killed_sweep_leaves_no_workers_loses_no_finished_point_and_recomputes_none(tmp_path):
+    path = _slow_study(tmp_path)
+    out = tmp_path / "out"
+    proc = _sweep_process(path, out, "--workers", "2")
+    try:
+        _wait_for(lambda: _committed(out) >= 20, "20 points committed")
+        workers = _wait_for(lambda: _children(proc.pid) if len(_children(proc.pid)) == 2 else None, "two workers")
+        os.kill(proc.pid, signal.SIGKILL)  # the driver alone, no chance to clean up
+        proc.wait(timeout=60)
+        assert proc.returncode == -signal.SIGKILL
+        _wait_for(lambda: not any(_alive(w) for w in workers), "the orphaned workers exit", timeout=60)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
     with StudyStore(out) as store:
         before = store.points()
     finished_before = set(before.loc[before["status"] == "done", "key"])
@@ -190,22 +242,86 @@ def test_a_killed_worker_process_loses_no_point(tmp_path, monkeypatch):
 
 
 def test_ctrl_c_stops_the_sweep_keeping_what_finished(tmp_path):
-    path = _study(tmp_path, "slow", set={"load.points": 2000, "output.shapes": 0}, vary={"omega": {"geomspace": [1.1, 50, 200]}})
+    path = _slow_study(tmp_path)
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "virtlab", "sweep", str(path), "--out", str(out), "--workers", "1", "--quiet"]
-    proc = subprocess.Popen(command, cwd=tmp_path, start_new_session=True, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and not (out / "study.sqlite").exists():
-        time.sleep(0.05)
-    time.sleep(1.0)
-    os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C sends to the terminal's process group
-    _, err = proc.communicate(timeout=30)
+    proc = _sweep_process(path, out, "--workers", "1")
+    try:
+        _wait_for(lambda: _committed(out) >= 1, "a first point committed")
+        os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C sends to the terminal's process group
+        _, err = proc.communicate(timeout=120)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130
-    assert "rerun the same command to resume" in err
+    assert err.strip().splitlines() == [err.strip()] and "rerun the same command to resume" in err  # one line, no traceback
     with StudyStore(out) as store:
         points = store.points()
     assert 0 < (points["status"] == "done").sum() < 200
     assert (points.loc[points["status"] == "done", "run_count"] == 1).all()
+
+
+def test_a_second_sweep_names_the_one_using_the_store_and_waits_with_wait(tmp_path):
+    path = _slow_study(tmp_path, points=60)
+    out = tmp_path / "out"
+    first = _sweep_process(path, out, "--workers", "1")
+    waiting = None
+    try:
+        _wait_for(lambda: _committed(out) >= 1, "the first sweep committing")
+        refused = subprocess.run([sys.executable, "-m", "virtlab", "sweep", str(path), "--out", str(out), "--quiet"],
+                                 capture_output=True, text=True, cwd=tmp_path, timeout=120)
+        assert refused.returncode == 2
+        assert refused.stderr.count("\n") == 1 and f"is in use by `virtlab sweep` (pid {first.pid} on " in refused.stderr
+        waiting = _sweep_process(path, out, "--workers", "2", "--wait", "600")
+        os.killpg(first.pid, signal.SIGINT)
+        first.communicate(timeout=120)
+        assert first.returncode == 130
+        _, err = waiting.communicate(timeout=600)
+        assert waiting.returncode == 0, err
+    finally:
+        for proc in (first, waiting):
+            if proc is not None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGKILL)
+    with StudyStore(out) as store:
+        points = store.points()
+    assert (points["status"] == "done").all() and len(points) == 60
+    assert (points["run_count"] == 1).all()  # neither sweep ran a point the other had run
+
+
+def test_a_folder_holds_one_study(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["sweep", str(_study(tmp_path, "first", vary={"omega": [2, 4]})), "--out", str(out), "--quiet"]) == 0
+    report = (out / "report.md").read_text()
+    assert main(["sweep", str(_study(tmp_path, "second", vary={"omega": [3]})), "--out", str(out), "--quiet"]) == 2
+    assert "holds the study 'first', not 'second'" in capsys.readouterr().err
+    assert (out / "report.md").read_text() == report
+    assert main(["sweep", str(_study(tmp_path, "first", vary={"omega": [2, 4]})), "--out", str(out), "--quiet"]) == 0
+
+
+def _run_point_or_kill_the_worker(point, store_curve=False):
+    """Kills its Dask worker process at omega = 3 (as the OOM killer would); runs every other point."""
+    if point.params.get("omega") == 3:
+        os._exit(1)
+    return _real_run_point(point, store_curve)
+
+
+def test_a_point_whose_dask_worker_dies_is_stored_as_failed_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    distributed = pytest.importorskip("dask.distributed")
+    import dask
+
+    from virtlab.studies import _sweep
+
+    monkeypatch.setattr(_sweep, "run_point", _run_point_or_kill_the_worker)
+    study = load_study(_study(tmp_path, vary={"omega": [2, 3, 4, 5]}))
+    # one death is enough for KilledWorker; one task at a time per worker, so no neighbour shares the blame
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0}):
+        with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+            sweep = run_study(study, tmp_path / "out", scheduler=cluster.scheduler_address, progress=False)
+    assert (sweep.computed, sweep.failed) == (4, 1)
+    results = sweep.results.set_index("param_omega")
+    assert results.loc[3, "status"] == "failed" and results.loc[3, "error"].startswith("KilledWorker:")
+    assert (results.drop(index=3)["status"] == "done").all()
+    assert results.drop(index=3)["youngs_modulus"].notna().all()
 
 
 def test_report_is_regenerated_from_the_store_alone(tmp_path, capsys):
