@@ -140,3 +140,39 @@ def test_compare_without_units_is_an_input_error(tmp_path, capsys):
 def test_protocol_omega_may_come_from_adhesion_energy():
     protocol = load_protocol_with_units(EXAMPLE_PROTOCOL)
     assert protocol.omega == pytest.approx((5.0,))
+
+
+@pytest.mark.parametrize(
+    "rows, reason",
+    [
+        ("0.0,0\n0.1,0\n0.2,0\n0.3,0\n", "every measured force is zero"),  # was: omega = 1.0000034, rigidity 4e-114 J, exit 0
+        ("0.0,0\n0.1,-1\n0.2,-2\n0.3,-3\n0.4,-4\n", "rigidity <= 0"),  # the model pulls back; these push
+        ("0.1,1\n0.1,1\n", "do not determine"),  # one strain twice: omega and the rigidity trade off exactly
+    ],
+)
+def test_a_fit_the_data_do_not_determine_is_refused_not_reported(tmp_path, rows, reason):
+    from virtlab.errors import FitError
+
+    path = tmp_path / "data.csv"
+    path.write_text("strain,force [nN]\n" + rows)
+    protocol = _protocol()
+    with pytest.raises(FitError, match=reason):
+        fit_measurements(protocol, read_measurements(path, unit_system(protocol.units)))
+
+
+def test_a_refused_fit_is_exit_1_and_writes_nothing(tmp_path, capsys):
+    path = tmp_path / "data.csv"
+    path.write_text("strain,force [nN]\n0.0,0\n0.1,0\n0.2,0\n")
+    out = tmp_path / "cmp"
+    assert main(["compare", str(EXAMPLE_PROTOCOL), str(path), "--out", str(out), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("virtlab: fit failed: sample sample: every measured force is zero") and err.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data.csv"]
+
+
+def test_a_negative_measured_modulus_is_an_input_error(tmp_path):
+    path = tmp_path / "data.csv"
+    path.write_text("youngs_modulus [Pa],failure_strain\n-5,0.5\n")
+    with pytest.raises(InputError, match="-5 is not > 0") as err:
+        read_measurements(path, unit_system(SLAB))
+    assert err.value.field == "data.csv: youngs_modulus [Pa]"

@@ -153,3 +153,30 @@ def test_out_never_deletes_a_folder_that_is_not_a_report(tmp_path, capsys):
     a_file.write_text("x")
     assert main(["run", str(BEAD), "--out", str(a_file), "--quiet", *small()]) == 2
     assert a_file.read_text() == "x" and not list(tmp_path.glob(".*.virtlab-*"))
+
+
+def test_committed_report_folders_carry_the_marker_of_the_command_that_writes_them(tmp_path):
+    from virtlab.outputs import MARKER, check_output_folder, read_marker
+
+    for folder in sorted(p for p in (ROOT / "reports").iterdir() if p.is_dir()):
+        marker = read_marker(folder)
+        assert marker is not None, folder.name
+        listed = sorted(marker["files"])
+        on_disk = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.name != MARKER)
+        assert listed == on_disk, folder.name  # a stale listing would refuse the next regeneration
+        if (ROOT / "protocols" / f"{folder.name}.yaml").exists():
+            assert marker["command"] == "run"
+            assert check_output_folder(folder, "run") == folder  # `virtlab run protocols/<name>.yaml` may replace it
+        with pytest.raises(virtlab.InputError, match="was made by"):
+            check_output_folder(folder, "compare")
+
+
+def test_a_rerun_replaces_its_own_folder_and_nothing_beside_it(tmp_path):
+    out = tmp_path / "out"
+    assert main(["run", str(BEAD), "--out", str(out), "--quiet", *small()]) == 0
+    (tmp_path / ".old-out").mkdir()
+    (tmp_path / ".old-out" / "keep.txt").write_text("mine")  # the name the old writer used for its backup
+    assert main(["run", str(BEAD), "--out", str(out), "--quiet", *small("--set", "omega=3")]) == 0
+    assert (tmp_path / ".old-out" / "keep.txt").read_text() == "mine"
+    assert pd.read_csv(out / "summary.csv")["omega"].tolist() == [3.0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".old-out", "out"]

@@ -44,6 +44,8 @@ from ._study import Point, Study
 _POOL_RESTARTS = 3
 _PARENT_POLL_SECONDS = 0.5
 _CONNECT_SECONDS = 10.0
+_DASK_POLL_SECONDS = 5.0
+_DASK_IDLE_LIMIT_SECONDS = 600.0  # a cluster without a worker this long stops the sweep (its points are kept)
 _ADDRESS = re.compile(r"^(?:(?:tcp|tls|ucx|ws|wss)://)?(?:\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):(\d{1,5})/?$|^inproc://\S+$")
 
 
@@ -330,22 +332,34 @@ def _run_on_processes(todo: list[Point], store_curve: bool, workers: int | None,
 
 
 def _run_on_dask(todo: list[Point], store_curve: bool, client, commit, bar) -> None:
-    from dask.distributed import as_completed
+    from dask.distributed import wait
     from distributed.scheduler import KilledWorker
 
     keys = [f"virtlab-point-{p.key}" for p in todo]
     by_key = dict(zip(keys, todo))
     futures = client.map(run_point, todo, store_curve=store_curve, key=keys, pure=False)
+    pending, idle = set(futures), 0.0
     try:
-        for future in as_completed(futures):
-            point = by_key[future.key]
+        while pending:  # each pass commits at least one point, or counts towards the no-worker limit
             try:
-                outcome = future.result()
-            except KilledWorker as exc:
-                outcome = _failed_outcome(point, f"KilledWorker: the Dask workers running this point died ({exc}); "
-                                          "rerun with --retry-failed to try again")
-            commit(point, outcome)
-            bar.update(1)
+                done, pending = wait(pending, timeout=_DASK_POLL_SECONDS, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                done = set()
+            if not done:
+                idle = idle + _DASK_POLL_SECONDS if not client.scheduler_info().get("workers") else 0.0
+                if idle >= _DASK_IDLE_LIMIT_SECONDS:
+                    raise SolverError(f"the Dask cluster has had no workers for {_DASK_IDLE_LIMIT_SECONDS:g} s; "
+                                      f"{len(pending)} points are not run (rerun the sweep to resume)")
+                continue
+            for future in done:
+                point = by_key[future.key]
+                try:
+                    outcome = future.result()
+                except KilledWorker as exc:
+                    outcome = _failed_outcome(point, f"KilledWorker: the Dask workers running this point died ({exc}); "
+                                              "rerun with --retry-failed to try again")
+                commit(point, outcome)
+                bar.update(1)
     except KeyboardInterrupt:
         client.cancel(futures)
         raise
@@ -353,3 +367,6 @@ def _run_on_dask(todo: list[Point], store_curve: bool, client, commit, bar) -> N
         client.cancel(futures)
         raise SolverError(f"lost the Dask scheduler ({type(exc).__name__}: {exc}); finished points are stored, "
                           "rerun the sweep to resume") from None
+    except SolverError:
+        client.cancel(futures)
+        raise
