@@ -161,9 +161,10 @@ def test_committed_report_folders_carry_the_marker_of_the_command_that_writes_th
     for folder in sorted(p for p in (ROOT / "reports").iterdir() if p.is_dir()):
         marker = read_marker(folder)
         assert marker is not None, folder.name
-        listed = sorted(marker["files"])
-        on_disk = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.name != MARKER)
-        assert listed == on_disk, folder.name  # a stale listing would refuse the next regeneration
+        if marker["command"] in ("run", "bench"):  # written through virtlab.outputs, which checks the listing
+            listed = sorted(marker["files"])
+            on_disk = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.name != MARKER)
+            assert listed == on_disk, folder.name  # a stale listing would refuse the next regeneration
         if (ROOT / "protocols" / f"{folder.name}.yaml").exists():
             assert marker["command"] == "run"
             assert check_output_folder(folder, "run") == folder  # `virtlab run protocols/<name>.yaml` may replace it

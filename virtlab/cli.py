@@ -1,7 +1,8 @@
 """Command line: ``virtlab run PROTOCOL.yaml [--out DIR] [--set key=value ...]`` and friends.
 
 Bad input is one line naming the field and what is allowed, exit status 2, and nothing written.
-A solver that fails says why (exit status 1).
+A solver that fails, a fit the data do not determine, or a failure of the machine (a full disk)
+says why on one line (exit status 1); Ctrl-C is exit status 130.
 """
 
 from __future__ import annotations
@@ -121,6 +122,9 @@ def main(argv: list[str] | None = None) -> int:
         return _fail("virtlab: interrupted; nothing was written", 130)
     except MemoryError:
         return _fail("virtlab: error: out of memory; nothing was written", 1)
+    except OSError as exc:  # the machine, not the input: a full disk, a vanished folder (partial output is removed)
+        where = f" ({exc.filename})" if exc.filename else ""
+        return _fail(f"virtlab: error: {exc.strerror or exc}{where}", 1)
 
 
 def _fail(message: str, status: int) -> int:

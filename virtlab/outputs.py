@@ -136,7 +136,7 @@ def check_output_folder(out: str | Path, command: str, *, study: str | None = No
                 raise InputError(field, f"{out} was made by `virtlab {quote(marker['command'], 20)[1:-1]}`, not "
                                  f"`virtlab {command}`; give another folder")
             if study is not None and marker.get("study") != study:
-                raise InputError(field, f"{out} holds the study {quote(marker.get('study'), 40)}, not {study!r}; "
+                raise InputError(field, f"{out} holds the study {quote(marker.get('study'), 40)}, not {quote(study)}; "
                                  "give another folder")
             listed = marker.get("files")
             if isinstance(listed, list):

@@ -58,6 +58,8 @@ _SCALE_OF = {"force": "force", "pressure": "pressure", "youngs_modulus": "pressu
 DEFAULT_FAILURE_STRAIN_ERROR = 0.02
 """Relative error of a failure strain when the file gives none (stated in the report)."""
 _MAX_CONDITION = 1e14  # of J^T J in (log(omega - 1), log ratio): beyond it the covariance is noise
+MAX_SAMPLES = 1000
+"""Most samples in one data file (each is fitted separately)."""
 MAX_MAGNITUDE = 1e100
 """Largest magnitude of a measured value in SI units (far beyond any force, pressure or strain of a cell)."""
 
@@ -460,6 +462,9 @@ def fit_measurements(protocol: Protocol, data: Measurements) -> Fit:
     radius = float(system.cell_radius.to("m").magnitude)
     param_rows, comparison_rows, curve_rows = [], [], []
     notes = []
+    if len(data.samples) > MAX_SAMPLES:
+        raise InputError(f"{Path(data.source).name}: sample", f"names {len(data.samples)} samples; at most {MAX_SAMPLES} "
+                         "are fitted from one file (one fit each)")
     for sample in data.samples:
         obs = _observations(data, sample)
         if len(obs) < 2:
