@@ -40,15 +40,39 @@ import re
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pandas as pd
-import pint
 
 from .errors import InputError, quote
 from .lattice import Lattice
 
-UNITS = pint.UnitRegistry()
-"""The registry every quantity of virtlab is parsed with (one registry: quantities compare)."""
+if TYPE_CHECKING:
+    import pint
+
+
+def _registry():
+    """The registry every quantity of virtlab is parsed with (one registry: quantities compare).
+
+    Made on first use: importing pint and building its registry takes about 0.4 s, which a
+    protocol without units, a study file or a refused input should not pay.
+    """
+    global _REGISTRY
+    if _REGISTRY is None:
+        import pint
+
+        _REGISTRY = pint.UnitRegistry()
+    return _REGISTRY
+
+
+_REGISTRY = None
+
+
+def __getattr__(name: str):
+    if name == "UNITS":  # virtlab.units.UNITS, the registry (PEP 562: made when first asked for)
+        return _registry()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 UnitForm = Literal["line", "slab"]
 
@@ -77,10 +101,10 @@ def _quantity(field: str, value: Any, dimension: str | tuple[str, ...]) -> pint.
     if not _QUANTITY_TEXT.fullmatch(value) or re.search(r"\s[+-]?\d", value.strip().split(None, 1)[-1]):
         raise InputError(field, f"cannot read {quote(value)} as a quantity; write one number and a unit, e.g. {example}")
     try:
-        quantity = UNITS.Quantity(value)
+        quantity = _registry().Quantity(value)
     except Exception:  # pint's parser raises many kinds (ZeroDivisionError, TokenError, OverflowError, ...)
         raise InputError(field, f"cannot read {quote(value)} as a quantity; write a number and a unit, e.g. {example}") from None
-    if not isinstance(quantity, pint.Quantity) or quantity.dimensionless:
+    if not isinstance(quantity, _registry().Quantity) or quantity.dimensionless:
         raise InputError(field, f"{quote(value)} has no units; write a number and a unit, e.g. {example}")
     dimensions = (dimension,) if isinstance(dimension, str) else dimension
     if not any(quantity.check(d) for d in dimensions):
@@ -95,9 +119,11 @@ def conversion_factor(field: str, unit: str, target: str) -> float:
     """The factor from ``unit`` (text, e.g. ``nN``) to ``target`` (e.g. ``N``); errors name ``field``."""
     if len(unit) > _MAX_QUANTITY_TEXT:
         raise InputError(field, f"the unit {quote(unit)} is longer than {_MAX_QUANTITY_TEXT} characters")
+    from pint.errors import DimensionalityError
+
     try:
-        factor = float(UNITS.Quantity(1.0, unit).to(target).magnitude)
-    except pint.errors.DimensionalityError:
+        factor = float(_registry().Quantity(1.0, unit).to(target).magnitude)
+    except DimensionalityError:
         hint = ("a pressure or modulus in Pa needs the slab form of the units block (bending_rigidity in J, slab_depth); "
                 "in the line form (J*m) pressures are forces per length, N/m") if target in ("Pa", "N/m") else ""
         raise InputError(field, f"[{unit}] is not a unit of {target}. {hint}".strip()) from None
