@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import signal
 import sqlite3
@@ -355,3 +356,18 @@ def test_curves_are_stored_on_request(tmp_path):
     curves = pd.read_parquet(tmp_path / "out" / "curves.parquet")
     assert len(curves) == 10 and set(curves["param_omega"]) == {2, 4}
     assert write_study_report(tmp_path / "out").exists()
+
+
+def test_study_report_elsewhere_builds_its_own_folder_and_leaves_the_store_as_it_was(tmp_path, capsys):
+    study = load_study(_study(tmp_path, vary={"omega": [2, 4]}))
+    run_study(study, tmp_path / "sweep", workers=1, progress=False)
+    store_bytes = (tmp_path / "sweep" / "study.sqlite").read_bytes()
+    elsewhere = tmp_path / "copy" / "report"
+    for _ in range(2):  # the second time replaces the folder the first one made
+        assert main(["study-report", str(tmp_path / "sweep"), "--out", str(elsewhere)]) == 0
+    assert json.loads((elsewhere / ".virtlab-output.json").read_text())["command"] == "study-report"
+    assert len(pd.read_csv(elsewhere / "results.csv")) == 2 and "2 points: 2 done" in (elsewhere / "report.md").read_text()
+    assert (tmp_path / "sweep" / "study.sqlite").read_bytes() == store_bytes
+    assert not list((tmp_path / "sweep").glob("study.sqlite-*"))  # read without even the WAL index files
+    assert main(["study-report", str(tmp_path / "sweep"), "--out", str(tmp_path / "sweep" / "figures")]) == 2
+    assert "holds files that virtlab did not write" in capsys.readouterr().err
