@@ -179,9 +179,15 @@ def _slow_study(tmp_path: Path, name: str = "slow", points: int = 200) -> Path:
                   vary={"omega": {"geomspace": [1.1, 50, points]}})
 
 
+def _interactive() -> None:
+    """In the child: Ctrl-C as in a terminal (a suite started in the background inherits SIGINT ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _sweep_process(path: Path, out: Path, *extra: str) -> subprocess.Popen:
     command = [sys.executable, "-m", "virtlab", "sweep", str(path), "--out", str(out), "--quiet", *extra]
-    return subprocess.Popen(command, cwd=path.parent, start_new_session=True, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(command, cwd=path.parent, start_new_session=True, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_interactive)
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads the process table in /proc")
