@@ -173,9 +173,9 @@ def _alive(pid: int) -> bool:
     return state != "Z"  # a zombie has exited; only its parent (init here) has not reaped it
 
 
-def _slow_study(tmp_path: Path, name: str = "slow", points: int = 200) -> Path:
+def _slow_study(tmp_path: Path, name: str = "slow", points: int = 200, loads: int = 2000) -> Path:
     # 2000 loads per point (~40 ms each): a sweep that is still running when the test acts on it
-    return _study(tmp_path, name, set={"load.points": 2000, "output.shapes": 0},
+    return _study(tmp_path, name, set={"load.points": loads, "output.shapes": 0},
                   vary={"omega": {"geomspace": [1.1, 50, points]}})
 
 
@@ -267,8 +267,19 @@ def test_ctrl_c_stops_the_sweep_keeping_what_finished(tmp_path):
     assert (points.loc[points["status"] == "done", "run_count"] == 1).all()
 
 
+def _has_open(pid: int, path: Path) -> bool:
+    """Whether process ``pid`` has ``path`` open (Linux /proc)."""
+    target = str(path.resolve())
+    try:
+        return any(os.readlink(fd) == target for fd in Path(f"/proc/{pid}/fd").iterdir())
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/fd").exists(), reason="reads open files in /proc")
 def test_a_second_sweep_names_the_one_using_the_store_and_waits_with_wait(tmp_path):
-    path = _slow_study(tmp_path, points=60)
+    # 20000 loads per point (~0.4 s each): the first sweep is still running when the second one asks
+    path = _slow_study(tmp_path, points=30, loads=20000)
     out = tmp_path / "out"
     first = _sweep_process(path, out, "--workers", "1")
     waiting = None
@@ -279,6 +290,8 @@ def test_a_second_sweep_names_the_one_using_the_store_and_waits_with_wait(tmp_pa
         assert refused.returncode == 2
         assert refused.stderr.count("\n") == 1 and f"is in use by `virtlab sweep` (pid {first.pid} on " in refused.stderr
         waiting = _sweep_process(path, out, "--workers", "2", "--wait", "600")
+        _wait_for(lambda: _has_open(waiting.pid, out / ".virtlab-lock"), "the second sweep waiting on the lock")
+        assert first.poll() is None  # still running: the second sweep is really waiting for it
         os.killpg(first.pid, signal.SIGINT)
         first.communicate(timeout=120)
         assert first.returncode == 130
@@ -291,7 +304,7 @@ def test_a_second_sweep_names_the_one_using_the_store_and_waits_with_wait(tmp_pa
                     os.killpg(proc.pid, signal.SIGKILL)
     with StudyStore(out) as store:
         points = store.points()
-    assert (points["status"] == "done").all() and len(points) == 60
+    assert (points["status"] == "done").all() and len(points) == 30
     assert (points["run_count"] == 1).all()  # neither sweep ran a point the other had run
 
 
