@@ -114,6 +114,13 @@ def _store_without_points(folder: Path) -> None:
         pass
 
 
+def _swept(root: Path, out: str) -> None:
+    """A real sweep folder (two points) made by the CLI."""
+    _write(root / "s.yaml", _study(vary={"omega": [2, 3]}))
+    subprocess.run([sys.executable, "-m", "virtlab", "sweep", "s.yaml", "--out", out, "--workers", "1", "--quiet"],
+                   cwd=root, check=True, capture_output=True, timeout=TIMEOUT)
+
+
 def _sqlite_without_tables(path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     with sqlite3.connect(path) as db:
@@ -239,8 +246,10 @@ CASES = [
     Case("compare-out-file", ("compare", str(TISSUE), str(TISSUE_DATA), "--out", "f.txt"), 2, "is a file", _files({"f.txt": "mine\n"})),
     Case("compare-out-user-folder", ("compare", str(TISSUE), str(TISSUE_DATA), "--out", "exp"), 2, "virtlab did not write",
          _user_folder_at("exp")),
-    Case("study-report-out-user-folder", ("study-report", "sw", "--out", "exp"), 2, "holds no points",
-         lambda r: (_store_without_points(r / "sw"), _user_folder(r / "exp")) and None),
+    Case("study-report-out-user-folder", ("study-report", "sw", "--out", "exp"), 2, "virtlab did not write",
+         lambda r: (_swept(r, "sw"), _user_folder(r / "exp")) and None),
+    Case("study-report-out-a-run-report", ("study-report", "sw", "--out", "rep"), 2, "was made by `virtlab run`",
+         lambda r: (_swept(r, "sw"), _marker(r / "rep", "run", ["summary.csv"])) and None),
     # study files and sweep flags
     Case("plan-1e8-points", ("sweep", "s.yaml"), 2, "gives 100000000 values; a study has at most 10000",
          _files({"s.yaml": _study(vary={"omega": {"linspace": [2, 5, 1e8]}})})),
