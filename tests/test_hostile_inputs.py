@@ -6,7 +6,9 @@ a user's folder ...) and one ``virtlab`` command run in it as a subprocess, unde
 address-space limit and a timeout.  The sha256 of every file under the folder is taken before
 and after: a refused command must leave the tree exactly as it was (and a command that may
 write, only the one folder it names).  Cheap cases use ``virtlab validate`` where it takes the
-same path as ``run``.  The cases run a few at a time in threads (each is its own process).
+same path as ``run``.  The cases run a few at a time in threads (each is its own process);
+the ten that take a second or more (a fit, a real sweep, 100 MB to hash) are marked ``slow``:
+they run by default, and ``-m "not slow"`` leaves them out for a quick check.
 """
 
 from __future__ import annotations
@@ -129,6 +131,7 @@ def _sqlite_without_tables(path: Path) -> None:
 
 
 # -- the cases ------------------------------------------------------------------------------
+SLOW = (pytest.mark.slow,)  # still in the default run; `-m "not slow"` leaves them out for a quick check
 @dataclass(frozen=True)
 class Case:
     """One command in a folder made by ``setup``; ``may_write`` names the only folder it may change."""
@@ -140,7 +143,7 @@ class Case:
     setup: Callable[[Path], str | None] | None = None  # returns a reason to skip, or None
     teardown: Callable[[Path], None] | None = None
     may_write: str | None = None
-    marks: tuple = field(default=())
+    marks: tuple = field(default=())  # pytest.mark.slow: a second or more (a fit, a real sweep, 100 MB hashed)
 
 
 def _files(contents: dict[str, str | bytes]) -> Callable[[Path], None]:
@@ -165,7 +168,7 @@ CASES = [
          lambda r: (os.symlink("b.yaml", r / "a.yaml"), os.symlink("a.yaml", r / "b.yaml")) and None),
     Case("protocol-missing", ("validate", "none.yaml"), 2, "no such protocol file"),
     Case("protocol-missing-with-space", ("validate", "my protocols/none.yaml"), 2, "no such protocol file"),
-    Case("protocol-50MB", ("validate", "big.yaml"), 2, "larger than 1 MiB", lambda r: _sparse(r / "big.yaml", 50 << 20)),
+    Case("protocol-50MB", ("validate", "big.yaml"), 2, "larger than 1 MiB", lambda r: _sparse(r / "big.yaml", 50 << 20), marks=SLOW),
     Case("protocol-binary", ("validate", "p.yaml"), 2, "binary file", _files({"p.yaml": b"protocol: \x00\x01\x02\n"})),
     Case("protocol-not-utf8", ("validate", "p.yaml"), 2, "not UTF-8", _files({"p.yaml": b"name: caf\xe9\nprotocol: uniaxial_pull\n"})),
     Case("protocol-empty", ("validate", "p.yaml"), 2, "must be a YAML mapping", _files({"p.yaml": ""})),
@@ -247,9 +250,9 @@ CASES = [
     Case("compare-out-user-folder", ("compare", str(TISSUE), str(TISSUE_DATA), "--out", "exp"), 2, "virtlab did not write",
          _user_folder_at("exp")),
     Case("study-report-out-user-folder", ("study-report", "sw", "--out", "exp"), 2, "virtlab did not write",
-         lambda r: (_swept(r, "sw"), _user_folder(r / "exp")) and None),
+         lambda r: (_swept(r, "sw"), _user_folder(r / "exp")) and None, marks=SLOW),
     Case("study-report-out-a-run-report", ("study-report", "sw", "--out", "rep"), 2, "was made by `virtlab run`",
-         lambda r: (_swept(r, "sw"), _marker(r / "rep", "run", ["summary.csv"])) and None),
+         lambda r: (_swept(r, "sw"), _marker(r / "rep", "run", ["summary.csv"])) and None, marks=SLOW),
     # study files and sweep flags
     Case("plan-1e8-points", ("sweep", "s.yaml"), 2, "gives 100000000 values; a study has at most 10000",
          _files({"s.yaml": _study(vary={"omega": {"linspace": [2, 5, 1e8]}})})),
@@ -291,7 +294,7 @@ CASES = [
     Case("data-not-utf8", ("compare", str(TISSUE), "d.csv"), 2, "not UTF-8", _files({"d.csv": b"strain,force [nN]\n0.1,\xff\xfe\n"})),
     Case("data-binary", ("compare", str(TISSUE), "d.csv"), 2, "binary file", _files({"d.csv": bytes(range(256)) * 4})),
     Case("data-fifo", ("compare", str(TISSUE), "d.csv"), 2, "named pipe (FIFO)", lambda r: os.mkfifo(r / "d.csv")),
-    Case("data-65MB", ("compare", str(TISSUE), "d.csv"), 2, "larger than 64 MiB", lambda r: _sparse(r / "d.csv", 65 << 20)),
+    Case("data-65MB", ("compare", str(TISSUE), "d.csv"), 2, "larger than 64 MiB", lambda r: _sparse(r / "d.csv", 65 << 20), marks=SLOW),
     Case("data-garbage-unit", ("compare", str(TISSUE), "d.csv"), 2, "cannot read the unit [garbage]",
          _files({"d.csv": "strain,force [garbage]\n0,0\n0.1,1\n"})),
     Case("data-unit-division-by-zero", ("compare", str(TISSUE), "d.csv"), 2, "cannot read the unit",
@@ -305,13 +308,13 @@ CASES = [
     Case("data-negative-youngs-modulus", ("compare", str(TISSUE), "d.csv"), 2, "-5 is not > 0",
          _files({"d.csv": "youngs_modulus [Pa],failure_strain\n-5,0.5\n"})),
     Case("data-5000-samples", ("compare", str(TISSUE), "d.csv"), 2, "names 5000 samples; at most 1000",
-         _files({"d.csv": "sample,strain,force [nN]\n" + "".join(f"s{i},0.1,1\ns{i},0.2,2\n" for i in range(5000))})),
+         _files({"d.csv": "sample,strain,force [nN]\n" + "".join(f"s{i},0.1,1\ns{i},0.2,2\n" for i in range(5000))}), marks=SLOW),
     Case("fit-all-zero-forces", ("compare", str(TISSUE), "d.csv"), 1, "fit failed: sample sample: every measured force is zero",
-         _files({"d.csv": "strain,force [nN]\n0.0,0\n0.1,0\n0.2,0\n0.3,0\n"})),
+         _files({"d.csv": "strain,force [nN]\n0.0,0\n0.1,0\n0.2,0\n0.3,0\n"}), marks=SLOW),
     Case("fit-forces-of-the-wrong-sign", ("compare", str(TISSUE), "d.csv"), 1, "rigidity <= 0",
-         _files({"d.csv": "strain,force [nN]\n0.0,0\n0.1,-1\n0.2,-2\n0.3,-3\n0.4,-4\n"})),
+         _files({"d.csv": "strain,force [nN]\n0.0,0\n0.1,-1\n0.2,-2\n0.3,-3\n0.4,-4\n"}), marks=SLOW),
     Case("fit-one-strain-twice", ("compare", str(TISSUE), "d.csv"), 1, "the data do not determine",
-         _files({"d.csv": "strain,force [nN]\n0.1,1\n0.1,1\n"})),
+         _files({"d.csv": "strain,force [nN]\n0.1,1\n0.1,1\n"}), marks=SLOW),
 ]
 
 
@@ -319,9 +322,9 @@ CASES += [
     # commands that may write: only their own folder changes; a user's neighbour is never touched
     Case("out-beside-a-user-old-folder", ("run", P, "--out", "out", "--set", "load.points=3", "--set", "output.figures=false"),
          0, "", lambda r: (_marker(r / "out", "run", ["summary.csv"]), _write(r / ".old-out" / "keep.txt", "mine\n"),
-                           _write(r / ".out.virtlab-tmp-x" / "keep.txt", "mine too\n")) and None, may_write="out"),
+                           _write(r / ".out.virtlab-tmp-x" / "keep.txt", "mine too\n")) and None, may_write="out", marks=SLOW),
     Case("out-path-with-spaces-and-unicode", ("run", P, "--out", "my results/célula run", "--set", "load.points=3",
-                                             "--set", "output.figures=false"), 0, "", may_write="my results"),
+                                             "--set", "output.figures=false"), 0, "", may_write="my results", marks=SLOW),
 ]
 
 
@@ -398,7 +401,7 @@ def outcomes(request, tmp_path_factory):
     return _RESULTS
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+@pytest.mark.parametrize("case", [pytest.param(c, marks=c.marks, id=c.id) for c in CASES])
 def test_hostile_input_is_one_line_the_right_status_and_changes_nothing(case, outcomes):
     outcome = outcomes[case.id]
     if outcome.skipped:
