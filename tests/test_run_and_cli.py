@@ -36,7 +36,7 @@ def test_bead_tension_writes_every_output(tmp_path):
     assert summary["failure_pressure"].isna().all()  # a chain is loaded by a force, not a pressure
     report = (out / "report.md").read_text()
     assert "0.6369" in report and "misprint" in report
-    assert not list(tmp_path.glob(".tmp-*"))
+    assert not list(tmp_path.glob(".*.virtlab-*"))
 
 
 def test_curve_ends_at_the_failure_point_and_says_so(tmp_path):
@@ -77,7 +77,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, extra, needle
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
-    assert not out.exists() and not list(tmp_path.glob(".tmp-*"))
+    assert not out.exists() and not list(tmp_path.glob(".*.virtlab-*"))
 
 
 def test_a_failed_run_keeps_the_previous_report(tmp_path):
@@ -102,7 +102,7 @@ def test_an_interrupted_write_keeps_the_previous_report(tmp_path, monkeypatch):
     assert main(["run", str(BEAD), "--out", str(out), "--quiet", *small("--set", "omega=3")]) == 130
     assert sorted(p.name for p in out.iterdir()) == before
     assert "omega,R0" in (out / "summary.csv").read_text()
-    assert not list(tmp_path.glob(".tmp-*"))
+    assert not list(tmp_path.glob(".*.virtlab-*"))
 
 
 def test_missing_protocol_file_is_exit_2(tmp_path, capsys):
@@ -148,8 +148,36 @@ def test_out_never_deletes_a_folder_that_is_not_a_report(tmp_path, capsys):
     (precious / "mydata.txt").write_text("keep me")
     assert main(["run", str(BEAD), "--out", str(precious), "--quiet", *small()]) == 2
     assert (precious / "mydata.txt").read_text() == "keep me"
-    assert "not a virtlab report folder" in capsys.readouterr().err
+    assert "holds files that virtlab did not write" in capsys.readouterr().err
     a_file = tmp_path / "file.txt"
     a_file.write_text("x")
     assert main(["run", str(BEAD), "--out", str(a_file), "--quiet", *small()]) == 2
-    assert a_file.read_text() == "x" and not list(tmp_path.glob(".old-*"))
+    assert a_file.read_text() == "x" and not list(tmp_path.glob(".*.virtlab-*"))
+
+
+def test_committed_report_folders_carry_the_marker_of_the_command_that_writes_them(tmp_path):
+    from virtlab.outputs import MARKER, check_output_folder, read_marker
+
+    for folder in sorted(p for p in (ROOT / "reports").iterdir() if p.is_dir()):
+        marker = read_marker(folder)
+        assert marker is not None, folder.name
+        if marker["command"] in ("run", "bench"):  # written through virtlab.outputs, which checks the listing
+            listed = sorted(marker["files"])
+            on_disk = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.name != MARKER)
+            assert listed == on_disk, folder.name  # a stale listing would refuse the next regeneration
+        if (ROOT / "protocols" / f"{folder.name}.yaml").exists():
+            assert marker["command"] == "run"
+            assert check_output_folder(folder, "run") == folder  # `virtlab run protocols/<name>.yaml` may replace it
+        with pytest.raises(virtlab.InputError, match="was made by"):
+            check_output_folder(folder, "compare")
+
+
+def test_a_rerun_replaces_its_own_folder_and_nothing_beside_it(tmp_path):
+    out = tmp_path / "out"
+    assert main(["run", str(BEAD), "--out", str(out), "--quiet", *small()]) == 0
+    (tmp_path / ".old-out").mkdir()
+    (tmp_path / ".old-out" / "keep.txt").write_text("mine")  # the name the old writer used for its backup
+    assert main(["run", str(BEAD), "--out", str(out), "--quiet", *small("--set", "omega=3")]) == 0
+    assert (tmp_path / ".old-out" / "keep.txt").read_text() == "mine"
+    assert pd.read_csv(out / "summary.csv")["omega"].tolist() == [3.0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".old-out", "out"]

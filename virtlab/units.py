@@ -40,15 +40,39 @@ import re
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pandas as pd
-import pint
 
-from .errors import InputError
+from .errors import InputError, quote
 from .lattice import Lattice
 
-UNITS = pint.UnitRegistry()
-"""The registry every quantity of virtlab is parsed with (one registry: quantities compare)."""
+if TYPE_CHECKING:
+    import pint
+
+
+def _registry():
+    """The registry every quantity of virtlab is parsed with (one registry: quantities compare).
+
+    Made on first use: importing pint and building its registry takes about 0.4 s, which a
+    protocol without units, a study file or a refused input should not pay.
+    """
+    global _REGISTRY
+    if _REGISTRY is None:
+        import pint
+
+        _REGISTRY = pint.UnitRegistry()
+    return _REGISTRY
+
+
+_REGISTRY = None
+
+
+def __getattr__(name: str):
+    if name == "UNITS":  # virtlab.units.UNITS, the registry (PEP 562: made when first asked for)
+        return _registry()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 UnitForm = Literal["line", "slab"]
 
@@ -63,6 +87,7 @@ _EXAMPLES = {
 
 
 # one number, then a unit expression of letters, powers, products and quotients: "10 um", "2e-19 J", "1e-4 J/m^2"
+_MAX_QUANTITY_TEXT = 100
 _QUANTITY_TEXT = re.compile(r"^\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?\s*[A-Za-zµμ_][A-Za-zµμ_0-9\s*/^().-]*$")
 
 
@@ -70,22 +95,43 @@ def _quantity(field: str, value: Any, dimension: str | tuple[str, ...]) -> pint.
     """Parse ``'20 um'`` into a positive finite quantity of the given dimension(s)."""
     example = _EXAMPLES.get(field.split(".")[-1], "")
     if isinstance(value, bool) or not isinstance(value, str):
-        raise InputError(field, f"expected a quantity with units as text, e.g. {example}; got {value!r}")
-    if not _QUANTITY_TEXT.match(value) or re.search(r"\s[+-]?\d", value.strip().split(None, 1)[-1]):
-        raise InputError(field, f"cannot read {value!r} as a quantity; write one number and a unit, e.g. {example}")
+        raise InputError(field, f"expected a quantity with units as text, e.g. {example}; got {quote(value)}")
+    if len(value) > _MAX_QUANTITY_TEXT:
+        raise InputError(field, f"{quote(value)} is longer than {_MAX_QUANTITY_TEXT} characters; write one number and a unit, e.g. {example}")
+    if not _QUANTITY_TEXT.fullmatch(value) or re.search(r"\s[+-]?\d", value.strip().split(None, 1)[-1]):
+        raise InputError(field, f"cannot read {quote(value)} as a quantity; write one number and a unit, e.g. {example}")
     try:
-        quantity = UNITS.Quantity(value)
+        quantity = _registry().Quantity(value)
     except Exception:  # pint's parser raises many kinds (ZeroDivisionError, TokenError, OverflowError, ...)
-        raise InputError(field, f"cannot read {value!r} as a quantity; write a number and a unit, e.g. {example}") from None
-    if not isinstance(quantity, pint.Quantity) or quantity.dimensionless:
-        raise InputError(field, f"{value!r} has no units; write a number and a unit, e.g. {example}")
+        raise InputError(field, f"cannot read {quote(value)} as a quantity; write a number and a unit, e.g. {example}") from None
+    if not isinstance(quantity, _registry().Quantity) or quantity.dimensionless:
+        raise InputError(field, f"{quote(value)} has no units; write a number and a unit, e.g. {example}")
     dimensions = (dimension,) if isinstance(dimension, str) else dimension
     if not any(quantity.check(d) for d in dimensions):
-        raise InputError(field, f"{value!r} has dimension {quantity.dimensionality}; expected {' or '.join(dimensions)}, e.g. {example}")
+        raise InputError(field, f"{quote(value)} has dimension {quantity.dimensionality}; expected {' or '.join(dimensions)}, e.g. {example}")
     magnitude = float(quantity.magnitude)
     if not math.isfinite(magnitude) or magnitude <= 0:
-        raise InputError(field, f"must be positive and finite, got {value!r}")
+        raise InputError(field, f"must be positive and finite, got {quote(value)}")
     return quantity
+
+
+def conversion_factor(field: str, unit: str, target: str) -> float:
+    """The factor from ``unit`` (text, e.g. ``nN``) to ``target`` (e.g. ``N``); errors name ``field``."""
+    if len(unit) > _MAX_QUANTITY_TEXT:
+        raise InputError(field, f"the unit {quote(unit)} is longer than {_MAX_QUANTITY_TEXT} characters")
+    from pint.errors import DimensionalityError
+
+    try:
+        factor = float(_registry().Quantity(1.0, unit).to(target).magnitude)
+    except DimensionalityError:
+        hint = ("a pressure or modulus in Pa needs the slab form of the units block (bending_rigidity in J, slab_depth); "
+                "in the line form (J*m) pressures are forces per length, N/m") if target in ("Pa", "N/m") else ""
+        raise InputError(field, f"[{unit}] is not a unit of {target}. {hint}".strip()) from None
+    except Exception:  # pint's parser raises many kinds (UndefinedUnitError, ZeroDivisionError, TokenError, ...)
+        raise InputError(field, f"cannot read the unit [{quote(unit)[1:-1]}]") from None
+    if not math.isfinite(factor) or factor <= 0:
+        raise InputError(field, f"the unit [{quote(unit)[1:-1]}] is not a positive finite multiple of {target}")
+    return factor
 
 
 def _text(quantity: pint.Quantity) -> str:
@@ -326,7 +372,7 @@ def resolve_omega(data: dict[str, Any]) -> dict[str, Any]:
     if not agree:
         raise InputError(
             "omega",
-            f"{data['omega']!r} contradicts units.adhesion_energy, which gives omega = "
+            f"{quote(data['omega'])} contradicts units.adhesion_energy, which gives omega = "
             f"{', '.join(f'{w:.6g}' for w in derived)}; give omega or units.adhesion_energy, not both",
         )
     return data

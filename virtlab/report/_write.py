@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..outputs import building
 from ..run import Result, summary_over_adhesion
 from ..solvers import AnalyticSolver
 
@@ -55,23 +53,6 @@ def _shapes_table(result: Result):
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["omega", "label", "R", "x", "y"])
 
 
-def check_output_folder(out_dir: Path | str) -> Path:
-    """Refuse an output folder that would lose data: a file, or a folder that is not a virtlab report.
-
-    A report folder (one holding ``protocol.yaml``) or an empty folder may be replaced.
-    """
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError("--out", f"{out_dir} is a file; give a folder for the report")
-    if out_dir.is_dir() and any(out_dir.iterdir()) and not (out_dir / "protocol.yaml").is_file():
-        raise InputError("--out", f"{out_dir} exists and is not a virtlab report folder; give a new or empty folder")
-    try:
-        out_dir.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError("--out", f"cannot create {out_dir.parent} ({exc.strerror or exc.__class__.__name__})") from None
-    return out_dir
-
-
 def provenance(kind: str, extra: list[str] | None = None) -> list[str]:
     """Who made a report: virtlab's version and git commit (when run from a repository), the date, what was run."""
     import datetime
@@ -98,15 +79,11 @@ def write_report(result, out_dir: Path | str) -> Path:
     """Write a run's report folder: a protocol run (curve.csv, summary.csv, events.csv, report.md, figures) or a
     phase study (its tables, figures, README.md), with protocol.yaml.
 
-    Everything is first written to a temporary sibling folder and then moved into place, so an
-    interrupted or failing write leaves the previous report untouched.
+    Everything is first written to a temporary sibling folder and then moved into place
+    (:func:`virtlab.outputs.building`), so an interrupted or failing write leaves the previous
+    report untouched; a folder that virtlab's ``run`` did not make is refused (InputError).
     """
-    out_dir = check_output_folder(out_dir)
-    try:
-        tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{out_dir.name}-", dir=out_dir.parent))
-    except OSError as exc:
-        raise InputError("--out", f"cannot write in {out_dir.parent} ({exc.strerror or exc.__class__.__name__})") from None
-    try:
+    with building(out_dir, "run") as tmp:
         if isinstance(result, Result):
             _fill_protocol_report(result, tmp)
         else:
@@ -114,19 +91,7 @@ def write_report(result, out_dir: Path | str) -> Path:
 
             (tmp / "protocol.yaml").write_text(result.study.to_yaml())
             write_phase_report(result, tmp, provenance(result.study.kind, [f"nodes per piece: {', '.join(str(n) for n in result.study.resolutions)}"]))
-        if out_dir.exists():
-            old = out_dir.with_name(f".old-{out_dir.name}")
-            if old.exists():
-                shutil.rmtree(old)
-            out_dir.rename(old)
-            tmp.rename(out_dir)
-            shutil.rmtree(old)
-        else:
-            tmp.rename(out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out_dir
+    return Path(out_dir)
 
 
 def _fill_protocol_report(result: Result, tmp: Path) -> None:

@@ -4,14 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ._compare import Fit  # noqa: E402
-from ._report import _markdown_table  # noqa: E402
+from ..outputs import building
+from ._compare import Fit
+from ._report import _figure_object, _markdown_table, _viridis
 
 _DPI = 110
 
@@ -19,8 +16,9 @@ _DPI = 110
 def _overlay(fit: Fit, path: Path) -> None:
     comparison = fit.comparison
     curve = comparison[comparison["strain"].notna()]
-    fig, ax = plt.subplots(figsize=(6.0, 4.2))
-    colours = plt.cm.viridis(np.linspace(0.0, 0.85, max(1, len(fit.measurements.samples))))
+    fig = _figure_object(figsize=(6.0, 4.2))
+    ax = fig.subplots()
+    colours = _viridis()(np.linspace(0.0, 0.85, max(1, len(fit.measurements.samples))))
     if len(curve):
         quantity = curve["quantity"].iloc[0]
         unit = curve["unit"].iloc[0]
@@ -46,12 +44,12 @@ def _overlay(fit: Fit, path: Path) -> None:
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
 
 
 def _residuals(fit: Fit, path: Path) -> None:
     comparison = fit.comparison
-    fig, ax = plt.subplots(figsize=(6.0, 3.0))
+    fig = _figure_object(figsize=(6.0, 3.0))
+    ax = fig.subplots()
     x = comparison["strain"].to_numpy(dtype=float, na_value=np.nan)
     index = np.where(np.isnan(x), np.arange(len(x)), x)
     ax.axhline(0.0, color="grey", lw=1)
@@ -63,14 +61,20 @@ def _residuals(fit: Fit, path: Path) -> None:
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
 
 
 def write_comparison_report(fit: Fit, out_dir: str | Path) -> Path:
     """Write ``report.md``, ``fit_parameters.csv``, ``comparison.csv``, ``model_curves.csv``,
-    ``overlay.png`` and ``residuals.png`` into ``out_dir``; return the markdown path."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    ``overlay.png`` and ``residuals.png`` into ``out_dir``; return the markdown path.
+
+    The folder is built in a temporary sibling and swapped in (:func:`virtlab.outputs.building`):
+    it must be new, empty or made by ``compare`` before."""
+    with building(out_dir, "compare") as tmp:
+        _write(fit, tmp)
+    return Path(out_dir) / "report.md"
+
+
+def _write(fit: Fit, out_dir: Path) -> None:
     fit.parameters.to_csv(out_dir / "fit_parameters.csv", index=False)
     fit.comparison.to_csv(out_dir / "comparison.csv", index=False)
     if len(fit.model_curves):
@@ -101,6 +105,4 @@ def write_comparison_report(fit: Fit, out_dir: str | Path) -> Path:
     lines += ["## Overlay", "", "![measured and fitted model](overlay.png)", "",
               "## Residuals", "", "![normalised residuals](residuals.png)", "",
               "## Measured against predicted", "", _markdown_table(fit.comparison, max_rows=60), ""]
-    report = out_dir / "report.md"
-    report.write_text("\n".join(lines))
-    return report
+    (out_dir / "report.md").write_text("\n".join(lines))
