@@ -23,9 +23,14 @@ from .scene import Scene  # noqa: E402
 
 
 def run(protocol, solver=None):
-    """Run a protocol (a load test, :func:`virtlab.run.run`) or a phase study (:func:`virtlab.phases.run_phase_study`)."""
-    from .protocols import PhaseStudy
+    """Run a protocol (a load test, :func:`virtlab.run.run`), a phase study (:func:`virtlab.phases.run_phase_study`) or a
+    cluster study (:func:`virtlab.clusters.run_cluster_study`)."""
+    from .protocols import ClusterStudy, PhaseStudy
 
+    if isinstance(protocol, ClusterStudy):
+        from .clusters import run_cluster_study
+
+        return run_cluster_study(protocol)
     if isinstance(protocol, PhaseStudy):
         from .phases import run_phase_study
 

@@ -64,10 +64,10 @@ def _checked_protocol(args):
     from . import load_protocol
     from .run import choose_solver
 
-    from .protocols import PhaseStudy
+    from .protocols import ClusterStudy, PhaseStudy
 
     protocol = load_protocol(args.protocol, args.overrides)  # fields and units
-    if not isinstance(protocol, PhaseStudy):
+    if not isinstance(protocol, (PhaseStudy, ClusterStudy)):
         choose_solver(protocol)  # solver options are checked by the solver itself
     return protocol
 
@@ -76,7 +76,7 @@ def _run(args) -> int:
     from . import run, write_report
     from .outputs import check_output_folder
 
-    from .protocols import PhaseStudy
+    from .protocols import ClusterStudy, PhaseStudy
 
     started = time.perf_counter()
     protocol = _checked_protocol(args)
@@ -84,6 +84,16 @@ def _run(args) -> int:
     result = run(protocol)
     write_report(result, out)
     if not args.quiet:
+        if isinstance(protocol, ClusterStudy):
+            for name, frame in result.tables.items():
+                print(f"{name}: {len(frame)} rows")
+            for _, s in result.tables["stops"].iterrows():
+                if s["reason"] != "REACHED":
+                    print(f"note: omega = {s['omega']:g}, {s['leg']}: {s['message']}")
+            for failure in result.failures:
+                print(f"note: not computed: {failure}")
+            print(f"wrote {out}/ (cluster study, {time.perf_counter() - started:.2f} s)")
+            return 0
         if isinstance(protocol, PhaseStudy):
             for name, frame in result.tables.items():
                 print(f"{name}: {len(frame)} rows")
@@ -99,11 +109,14 @@ def _run(args) -> int:
 
 
 def _validate(args) -> int:
-    from .protocols import PhaseStudy
+    from .protocols import ClusterStudy, PhaseStudy
 
     protocol = _checked_protocol(args)
     if isinstance(protocol, PhaseStudy):
         print(f"{args.protocol}: valid {protocol.kind} phase study")
+        return 0
+    if isinstance(protocol, ClusterStudy):
+        print(f"{args.protocol}: valid {protocol.kind} cluster study ({protocol.cluster['shape']} cluster)")
         return 0
     print(f"{args.protocol}: valid {protocol.kind} protocol on the {protocol.lattice.name} lattice")
     return 0

@@ -18,6 +18,13 @@ critical_modes, switch_branch : branch switching at a located bifurcation
 descend : to the stable state an unstable one decays into
 follow, Path, Transition : what a real sample does along a load (stable branch, switches, jumps)
 
+Finite clusters and changing contacts
+-------------------------------------
+Arrangement, cell_chain, square_stack, hexagonal_stack, from_centres, cluster_start : the paper's clusters and a first state
+Topology, Contact, topology_of, detach, attach : contact graphs and surgery on them (a state carried over)
+Approach, closest_approaches, least_gap, overlap_depth_of : free arcs that touch, cells that overlap
+Symmetry, symmetry_of : the point group of a state from its geometry
+
 Lattices and the periodic solver
 --------------------------------
 lattice_start, lattice_geometry, with_area : the paper's lattice cells as problems
@@ -37,7 +44,8 @@ from ._continuation import (
     critical_modes,
     switch_branch,
 )
-from ._descent import descend
+from ._arrangements import Arrangement, cell_chain, cluster_start, from_centres, hexagonal_stack, square_stack
+from ._descent import Touching, VanishingPiece, descend
 from ._follow import Path, Transition, follow, stabilised
 from ._geometry import (
     centroid,
@@ -57,11 +65,16 @@ from ._newton import initial_multipliers, newton
 from ._problem import PARAMETER_NAMES, Cells, Geometry, ParameterName, Parameters, Problem, State
 from ._solver import DiscreteSolver, choose_resolution, feasibility_limit, force_free_between, symmetric_cell_stability
 from ._stability import Spectrum, constrained_spectrum, energy_along, project_onto_constraints
+from ._symmetry import Symmetry, symmetry_of
 from ._system import Evaluation, Layout, System
+from ._topology import Approach, Contact, Topology, attach, closest_approaches, detach, least_gap, overlap_depth_of, topology_of
 
 register_solver("discrete", DiscreteSolver)
 
 __all__ = [
+    "Approach", "Arrangement", "Contact", "Symmetry", "Topology", "Touching", "VanishingPiece", "attach", "cell_chain",
+    "closest_approaches", "cluster_start", "detach", "from_centres", "hexagonal_stack", "least_gap", "overlap_depth_of",
+    "square_stack", "symmetry_of", "topology_of",
     "Branch", "BranchPoint", "Cells", "Cluster", "ContinuationOptions", "DiscreteSolver", "Evaluation", "Event", "EventKind",
     "Geometry", "Layout", "PARAMETER_NAMES", "ParameterName", "Parameters", "Path", "Piece", "Problem", "Spectrum", "State",
     "Stop", "StopReason", "System", "Transition", "Traversal", "centroid", "centroids", "choose_resolution",

@@ -55,7 +55,7 @@ class Arrangement:
         return sorted({b for a, b in self.contacts if a == cell} | {a for a, b in self.contacts if b == cell})
 
 
-def chain(n: int) -> Arrangement:
+def cell_chain(n: int) -> Arrangement:
     """N cells in a row (the paper's Fig. 6 for N = 10)."""
     _count("cells", n, 2)
     centres = np.column_stack([np.arange(n) - 0.5 * (n - 1), np.zeros(n)])

@@ -494,6 +494,9 @@ def _locate_touch(walk: _Walker, a: BranchPoint, b: BranchPoint, iterations: int
             if side == -1:
                 d_lo *= 0.5
             side = -1
+    if lo_app is None:  # the arcs were far apart at a and no bisection point fell on the near side
+        found = closest_approaches(lo_state, 4 * opts.contact_reach)
+        lo_app = found[0] if found else _least_approach(b.state, opts)
     p_lo = lo_state.parameters.value(walk.parameter)
     # the root by linear interpolation in the bracket (the distance is smooth through zero)
     where = p_lo + (hi_param - p_lo) * (true_lo / (true_lo - true_hi)) if true_lo != true_hi else p_lo

@@ -28,6 +28,24 @@ from ._stability import metric, null_space, project_onto_constraints
 from ._threads import one_thread
 
 
+PIECE_FLOOR = 1e-6  # a piece shorter than this during a descent has vanished (the state belongs to another contact graph)
+
+
+class Touching(SolverError):
+    """A descent that brings two free arcs into contact (the guard's gap would become negative)."""
+
+    def __init__(self, state: State):
+        super().__init__("the descent brings two cells into contact", state=state)
+
+
+class VanishingPiece(SolverError):
+    """A descent that shortens a piece to zero: the stable state it heads for has another contact graph."""
+
+    def __init__(self, piece: int, state: State):
+        self.piece = piece
+        super().__init__(f"the descent shortens piece {piece} to zero length", state=state)
+
+
 def _reduced(state_like: State, x: np.ndarray, lam: np.ndarray):
     pr, params = state_like.problem, state_like.parameters
     ev = pr.evaluate(np.concatenate([x, lam]), params)
@@ -62,11 +80,14 @@ def _energy(state_like: State, x: np.ndarray) -> float:
 
 @one_thread
 def descend(state: State, direction: np.ndarray | None = None, eps: float = 0.0, *, floor: float = 0.1, max_step: float = 0.1,
-            max_iter: int = 300, polish_at: float = 1e-5, tol: float = 1e-11) -> State:
+            max_iter: int = 300, polish_at: float = 1e-5, tol: float = 1e-11, gap=None, touch: float = 1e-8) -> State:
     """The stable state reached downhill from ``state`` (optionally kicked by ``eps * direction`` first).
 
     ``direction`` is over the curve unknowns and the free lattice parameters.  Raises SolverError when no
-    stable state is reached (the last state is in ``err.state``).
+    stable state is reached (the last state is in ``err.state``); :class:`VanishingPiece` when a piece is
+    shortened to zero.  ``gap``: a function of a state, the least distance between cells that may touch; a
+    step that would make it negative is shortened, and when the cells come within ``touch`` of each other
+    :class:`Touching` is raised with the state there (the caller attaches them and descends on).
     """
     pr = state.problem
     n = pr.n_x + pr.n_q
@@ -82,8 +103,12 @@ def descend(state: State, direction: np.ndarray | None = None, eps: float = 0.0,
     stalled = 0
     last = None
     polished_at = -10
+    ell_idx = pr.system.EL
     for it in range(max_iter):
         lam = _multipliers(state, x)
+        shortest = int(np.argmin(x[ell_idx]))
+        if x[ell_idx][shortest] < PIECE_FLOOR:
+            raise VanishingPiece(shortest, State(pr, np.concatenate([x, lam]), pr.parameters_from(np.concatenate([x, lam]), state.parameters)))
         grad, z, mu, u = _reduced(state, x, lam)
         rg = z.T @ grad
         coef = (u.T @ rg) / np.maximum(np.abs(mu), floor)
@@ -102,7 +127,12 @@ def descend(state: State, direction: np.ndarray | None = None, eps: float = 0.0,
                 x_new = project_onto_constraints(state, x + alpha * dy, max_step=0.05)
                 e_new = _energy(state, x_new)
                 if e_new <= energy + 1e-14 * max(1.0, abs(energy)):
-                    break
+                    if gap is None or gap(State(pr, np.concatenate([x_new, lam]), state.parameters)) >= 0:
+                        break
+                    # downhill, but two cells would overlap: the state where they just touch ends the descent
+                    raise Touching(_touching(state, x, dy, alpha, lam, gap, touch))
+            except (Touching, VanishingPiece):
+                raise
             except SolverError:
                 pass
             alpha *= 0.5
@@ -119,6 +149,27 @@ def descend(state: State, direction: np.ndarray | None = None, eps: float = 0.0,
     if polished is not None:
         return polished
     raise SolverError(f"descent did not reach a stable state (E = {energy:.10g})", state=last)
+
+
+def _touching(state: State, x: np.ndarray, dy: np.ndarray, alpha: float, lam: np.ndarray, gap, touch: float) -> State:
+    """Bisection on the step length for the point where ``gap`` reaches zero (to ``touch``)."""
+    pr = state.problem
+    lo, hi = 0.0, alpha
+    best = State(pr, np.concatenate([x, lam]), state.parameters)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        xm = project_onto_constraints(state, x + mid * dy, max_step=0.05)
+        st = State(pr, np.concatenate([xm, lam]), state.parameters)
+        g = gap(st)
+        if g >= 0:
+            lo, best = mid, st
+            if g <= touch:
+                break
+        else:
+            hi = mid
+        if hi - lo < 1e-14:
+            break
+    return best
 
 
 def _polish(state: State, tol: float) -> State | None:

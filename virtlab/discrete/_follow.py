@@ -216,6 +216,8 @@ def _shape_change(before: State, after: State) -> float:
     return float(np.max(np.linalg.norm(centroids(before, 16) - centroids(after, 16), axis=1)))
 
 
+_PRESSED = ("cells {} and {} press on each other at a point without adhering (a contact between them shrinks to zero, and "
+            "without it they would overlap): the stable state has a point force between them, which this model does not represent")
 TOUCHING = 1e-7  # arcs this close at a located touching event touch too (a symmetric cluster touches in several places at once)
 
 
@@ -225,11 +227,65 @@ def _attach_all(state: State, first) -> State:
 
     carried = attach(state, first)
     for _ in range(64):
-        more = [a for a in closest_approaches(carried, 10 * TOUCHING) if a.distance < TOUCHING]
+        more = [a for a in closest_approaches(carried) if a.distance < TOUCHING]
         if not more:
             return carried
         carried = attach(carried, more[0])
     return carried
+
+
+def _settle(state: State, newton_first: bool, max_changes: int = 12, released_pairs=(), joined_pairs=()) -> State:
+    """The stable state a carried-over state relaxes to, the contact graph changing on the way if it must.
+
+    Newton first where the change is expected to be continuous (a contact that has just detached), else a
+    descent (a contact that has just formed zips open or lets go).  A contact that the descent shortens to zero
+    detaches and the descent goes on on the new graph (a cell zipping onto one neighbour can let go of
+    another); a free arc shortened to zero, or cells left overlapping, end it with the reason.
+    """
+    from ._descent import Touching, VanishingPiece
+
+    released: set[tuple[int, int]] = set(released_pairs)
+    joined: set[tuple[int, int]] = set(joined_pairs)
+    for _ in range(max_changes):
+        candidate = None
+        if newton_first:
+            try:
+                s = state.problem.solve(state.z, state.parameters, max_iter=20)
+                if s.index == 0:
+                    candidate = s
+            except SolverError:
+                pass
+        if candidate is None:
+            try:
+                candidate = descend(state, gap=least_gap, touch=0.1 * TOUCHING)
+            except Touching as err:
+                from ._topology import closest_approaches
+
+                found = [a for a in closest_approaches(err.state) if a.distance < 10 * TOUCHING]
+                if not found:
+                    raise SolverError("cells touch during the relaxation but no touching pair is found", state=err.state) from None
+                pair = tuple(sorted((found[0].cell_a, found[0].cell_b)))
+                if pair in released:
+                    raise SolverError(_PRESSED.format(*pair), state=err.state) from None
+                joined.add(pair)
+                state = _attach_all(err.state, found[0])
+                newton_first = False
+                continue
+            except VanishingPiece as err:
+                piece = state.problem.cluster.pieces[err.piece]
+                if piece.kind != "contact":
+                    raise SolverError("a free arc closes while the cells relax (three cells would meet at a point)", state=err.state) from None
+                pair = tuple(sorted(topology_of(err.state.problem.cluster).contacts[err.piece].cells))
+                if pair in joined:
+                    raise SolverError(_PRESSED.format(*pair), state=err.state) from None
+                released.add(pair)
+                state = detach(err.state, err.piece)
+                newton_first = False
+                continue
+        if least_gap(candidate) < -1e-9:
+            raise SolverError("the relaxed state on the new contact graph has overlapping cells", state=candidate)
+        return candidate
+    raise SolverError(f"the contact graph changed {max_changes} times while the cells relaxed", state=state)
 
 
 def _change_topology(e: Event, parameter: ParameterName, sense: float, remaining: list[float]):
@@ -247,26 +303,15 @@ def _change_topology(e: Event, parameter: ParameterName, sense: float, remaining
     for scale in (1.0, 1e-1, 1e-2):
         p_next = _beyond(e.parameter, sense, remaining, scale)
         at = carried.with_parameters(carried.parameters.with_value(parameter, p_next))
-        candidates = []
-        if e.kind == "contact_vanishes":
-            try:
-                s = at.problem.solve(at.z, at.parameters, max_iter=20)
-                if s.index == 0:
-                    candidates.append(s)
-            except SolverError as err:
-                failure = err
-        if not candidates:
-            try:
-                candidates.append(descend(at))
-            except SolverError as err:
-                failure = err
-        for s in candidates:
-            if least_gap(s) < -1e-9:
-                failure = SolverError("the relaxed state on the new contact graph has overlapping cells")
-                continue
-            if np.min(s.piece_lengths) <= 0:
-                continue
-            return s, p_next, e.energy - s.energy
+        pair = _event_cells(e)
+        pairs = {"released_pairs": (tuple(sorted(pair)),)} if e.kind == "contact_vanishes" and pair else \
+                {"joined_pairs": (tuple(sorted(pair)),)} if pair else {}
+        try:
+            s = _settle(at, newton_first=e.kind == "contact_vanishes", **pairs)
+        except SolverError as err:
+            failure = err
+            continue
+        return s, p_next, e.energy - s.energy
     return Stop(StopReason.UNRESOLVED, f"{e.kind.replace('_', ' ')} at {parameter} = {e.parameter:.10g}: no stable state on the new contact "
                 f"graph ({failure})", e.parameter)
 
@@ -396,7 +441,9 @@ def _stabilise(near: State, modes: list[np.ndarray], parameter: ParameterName, v
                 try:
                     found = descend(at, sign * m, 2e-2)
                 except SolverError as err:
-                    degenerate += "piece length" in str(err)
+                    from ._descent import VanishingPiece
+
+                    degenerate += isinstance(err, VanishingPiece) or "piece length" in str(err)
                     found = None
             if found is not None:
                 candidates.append(found)

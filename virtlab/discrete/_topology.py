@@ -175,6 +175,7 @@ def carry_over(state: State, topology: Topology, plans: dict[int, list[Segment]]
         x[lay_new.ell(p)] = length
     for j in range(cluster.junctions):
         x[lay_new.junction(j)] = junctions[j]
+    _join_tangents(cluster, lay_new, x)
     windings = System.tangent_offsets_from(cluster, order, x)
     problem = Problem(cluster, order, windings=windings, gauge_point=x[lay_new.junction(0)].copy(),
                       gauge_angle=float(x[lay_new.theta(0)][0]), geometry=old.geometry, cells=old.cells, area=old.area,
@@ -182,6 +183,32 @@ def carry_over(state: State, topology: Topology, plans: dict[int, list[Segment]]
     params = state.parameters
     lam = initial_multipliers(problem, x, params)
     return problem.state(problem.pack(x, lam, params), params)
+
+
+def _join_tangents(cluster: Cluster, lay: Layout, x: np.ndarray) -> None:
+    """Make the tangent continuous where a free arc meets a contact: each free arc's angles get the linear ramp
+    that removes the mismatch at both its ends (contacts untouched).  A mismatch left at a junction would be
+    removed by the projection onto the constraints as a kink in the end values, a spike of bending energy."""
+    start_fix: dict[int, float] = {}
+    end_fix: dict[int, float] = {}
+    for cell in cluster.cells:
+        for i, trav in enumerate(cell):
+            nxt = cell[(i + 1) % len(cell)]
+            a, b = cluster.pieces[trav.piece], cluster.pieces[nxt.piece]
+            th_a, th_b = lay.theta(trav.piece), lay.theta(nxt.piece)
+            end_a = x[th_a.start] + math.pi if trav.reversed else x[th_a.stop - 1]
+            start_b = x[th_b.stop - 1] + math.pi if nxt.reversed else x[th_b.start]
+            gap = math.remainder(end_a - start_b, 2 * math.pi)
+            if b.kind == "free" and not nxt.reversed:
+                start_fix[nxt.piece] = gap  # the free arc's start moves onto the contact's end
+            elif a.kind == "free" and not trav.reversed:
+                end_fix[trav.piece] = -gap
+    u = np.linspace(0.0, 1.0, lay.nodes)
+    from ._spectral import spectral
+
+    u = spectral(lay.order).nodes
+    for p in set(start_fix) | set(end_fix):
+        x[lay.theta(p)] += start_fix.get(p, 0.0) * (1.0 - u) + end_fix.get(p, 0.0) * u
 
 
 def detach(state: State, contact: int) -> State:
@@ -348,12 +375,12 @@ def _penetration(state: State, outlines: dict, ca: int, arc_a: np.ndarray, cb: i
     return depth
 
 
-def _polished(state: State, ca, pa, cb, pb, offset, ua, ub, h) -> Approach:
+def _polished(state: State, ca, pa, cb, pb, offset_ref, ua, ub, h) -> Approach:
     pr = state.problem
     sys, lay, L = pr.system, pr.layout, state.lattice
     spec = sys.spec
     x = state.x
-    shift = L @ offset
+    shift = L @ offset_ref
     theta_b = x[lay.theta(pb)]
     ell_b = x[lay.ell(pb)]
     dtheta_b = spec.differentiation @ theta_b
@@ -380,20 +407,34 @@ def _polished(state: State, ca, pa, cb, pb, offset, ua, ub, h) -> Approach:
         return w
 
     state_w = [ub]
+    theta_a = x[lay.theta(pa)]
+    from ._geometry import outline, winding_numbers
 
-    def distance(u):
+    poly_a = outline(state, ca, 64)
+
+    def offset(u):
+        """Signed distance of b from a's point u: where the arcs are nearly antiparallel there (touching or
+        crossing at a small angle) the normal offset ``(B(w) - A(u)) . n_a(u)`` (n_a the outward normal), accurate
+        through tangency; elsewhere the distance, negative when B(w) lies inside cell a."""
         p = point_a(u)
         state_w[0] = foot(p, state_w[0])
-        q = sys.positions(x, pb, _ZERO, L, np.array([state_w[0]]))[0] + shift
-        return float(np.linalg.norm(q - p))
+        w = state_w[0]
+        q = sys.positions(x, pb, _ZERO, L, np.array([w]))[0] + shift
+        th = float(spec.interpolation(np.array([u]))[0] @ theta_a)
+        th_b = float(spec.interpolation(np.array([w]))[0] @ theta_b)
+        antiparallel = math.cos(th - th_b) < -math.cos(0.2)
+        if not 0.0 < w < 1.0:
+            return float(np.linalg.norm(q - p))  # the nearest point of b is a junction (on a contact): a distance
+        if antiparallel:
+            return float((q - p) @ np.array([math.sin(th), -math.cos(th)]))
+        inside = abs(float(winding_numbers(poly_a, q[None, :])[0])) > 0.5
+        return -float(np.linalg.norm(q - p)) if inside else float(np.linalg.norm(q - p))
 
-    res = minimize_scalar(distance, bounds=(max(0.0, ua - h), min(1.0, ua + h)), method="bounded", options={"xatol": 1e-12})
+    # the least signed distance is the gap where the arcs are apart and minus the depth where they cross
+    res = minimize_scalar(offset, bounds=(max(0.0, ua - 2 * h), min(1.0, ua + 2 * h)), method="bounded", options={"xatol": 1e-12})
     u_best = float(res.x)
-    dist = distance(u_best)
-    w_best = state_w[0]
-    p = point_a(u_best)
-    q = sys.positions(x, pb, _ZERO, L, np.array([w_best]))[0] + shift
-    return Approach(dist, ca, pa, u_best, cb, pb, w_best, (float(offset[0]), float(offset[1])))
+    value = offset(u_best)
+    return Approach(value, ca, pa, u_best, cb, pb, state_w[0], (float(offset_ref[0]), float(offset_ref[1])))
 
 
 def least_gap(state: State, within: float = 0.25) -> float:

@@ -1,5 +1,6 @@
 """Protocols: schedules of prescribed spacings, loaded from and saved to YAML."""
 
+from ._cluster import ClusterStudy
 from ._phase import PhaseOutput, PhaseStudy
 from ._protocol import (
     BiaxialPressure,
@@ -18,6 +19,7 @@ __all__ = [
     "OutputOptions",
     "PhaseOutput",
     "PhaseStudy",
+    "ClusterStudy",
     "Protocol",
     "UniaxialPull",
     "load_protocol",

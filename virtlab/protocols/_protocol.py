@@ -184,11 +184,12 @@ class HexagonalCompression(Protocol):
 _KINDS: dict[str, type[Protocol]] = {c.kind: c for c in (UniaxialPull, BiaxialPressure, HexagonalCompression)}
 
 
-def load_protocol(source: str | Path | dict[str, Any], overrides: list[str] | tuple[str, ...] = ()) -> "Protocol | PhaseStudy":
+def load_protocol(source: str | Path | dict[str, Any], overrides: list[str] | tuple[str, ...] = ()) -> "Protocol | PhaseStudy | ClusterStudy":
     """Read a protocol from a YAML file (or a mapping), apply ``key=value`` overrides, validate.
 
     A load protocol (``protocol:`` uniaxial_pull, biaxial_pressure, hexagonal_compression) gives a
-    :class:`Protocol`; a phase study (``protocol:`` chain_phases, square_rhombus, ...) a :class:`PhaseStudy`.
+    :class:`Protocol`; a phase study (``protocol:`` chain_phases, square_rhombus, ...) a :class:`PhaseStudy`; a cluster
+    study (``protocol: cluster_scan``) a :class:`ClusterStudy`.
     """
     from ._phase import PhaseStudy
 
@@ -199,4 +200,8 @@ def load_protocol(source: str | Path | dict[str, Any], overrides: list[str] | tu
     data = _schema.apply_overrides(data, list(overrides))
     if isinstance(data, dict) and data.get("protocol") in _schema.PHASE_KINDS:
         return PhaseStudy.from_dict(data)
+    if isinstance(data, dict) and data.get("protocol") in _schema.CLUSTER_KINDS:
+        from ._cluster import ClusterStudy
+
+        return ClusterStudy.from_dict(data)
     return Protocol.from_dict(data)

@@ -152,7 +152,7 @@ def validate(data: dict[str, Any]) -> dict[str, Any]:
 
     kind = data.get("protocol")
     if kind not in PROTOCOL_KINDS:
-        raise InputError("protocol", f"got {quote(kind)}; allowed: {', '.join(PROTOCOL_KINDS + PHASE_KINDS)}")
+        raise InputError("protocol", f"got {quote(kind)}; allowed: {', '.join(PROTOCOL_KINDS + PHASE_KINDS + CLUSTER_KINDS)}")
     out["protocol"] = kind
 
     out["name"] = check_name(data.get("name", kind))
@@ -354,6 +354,103 @@ def validate_phase_study(data: dict[str, Any]) -> dict[str, Any]:
             raise InputError("resolutions", f"got {quote(item)}; nodes per piece must be whole numbers from 7 to 49")
         nodes.append(item)
     out["resolutions"] = tuple(nodes)
+    output = data.get("output", {}) or {}
+    if not isinstance(output, dict):
+        raise InputError("output", "must be a mapping with keys figures, report")
+    _unknown("output", output, {"figures", "report"})
+    out["output"] = {"figures": _flag("output.figures", output.get("figures", True)), "report": _flag("output.report", output.get("report", True))}
+    return out
+
+
+# -- cluster studies (finite clusters, free contacts) ------------------------------------------------------
+CLUSTER_KINDS = ("cluster_scan",)
+CLUSTER_SHAPES = ("chain", "square", "hexagonal", "centres")
+MAX_CLUSTER_CELLS = 400
+_CLUSTER_KEYS = {"name", "description", "protocol", "cluster", "omega", "reduced_volume", "back", "nodes_per_piece", "equilibria", "output"}
+
+
+def validate_cluster_study(data: dict[str, Any]) -> dict[str, Any]:
+    """Check a cluster study (``protocol: cluster_scan``) and return a normalised copy.
+
+    ``cluster``: ``{shape: chain, cells: N}``, ``{shape: square, size: k}``, ``{shape: hexagonal, rings: r}`` or
+    ``{shape: centres, centres: [[x, y], ...], contacts: [[a, b], ...] (optional), radii: [...] (optional)}``;
+    ``omega``: one value or a list (one scan each); ``reduced_volume``: the values of v visited in order (a
+    monotone list, from the cells' start); ``back``: scan back through them (hysteresis); ``equilibria``: kicks
+    per mode when searching other stable states at each value (0: none).
+    """
+    _unknown("", data, _CLUSTER_KEYS)
+    out: dict[str, Any] = {"protocol": data.get("protocol")}
+    out["name"] = check_name(data.get("name", "cluster_scan"))
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise InputError("description", "must be text")
+    out["description"] = description
+    cluster = data.get("cluster")
+    if not isinstance(cluster, dict):
+        raise InputError("cluster", "missing or not a mapping; e.g. {shape: chain, cells: 10}, {shape: square, size: 3}, "
+                         "{shape: hexagonal, rings: 1} or {shape: centres, centres: [[0, 0], [2, 0]]}")
+    shape = cluster.get("shape")
+    if shape not in CLUSTER_SHAPES:
+        raise InputError("cluster.shape", f"got {quote(shape)}; allowed: {', '.join(CLUSTER_SHAPES)}")
+    allowed = {"chain": {"cells"}, "square": {"size"}, "hexagonal": {"rings"}, "centres": {"centres", "contacts", "radii"}}[shape]
+    _unknown("cluster", cluster, allowed | {"shape"})
+    clean: dict[str, Any] = {"shape": shape}
+    if shape != "centres":
+        key = next(iter(allowed))
+        value = cluster.get(key)
+        low, high = {"cells": (2, MAX_CLUSTER_CELLS), "size": (2, 20), "rings": (1, 10)}[key]
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+            raise InputError(f"cluster.{key}", f"got {quote(value)}; a whole number from {low} to {high}")
+        clean[key] = value
+    else:
+        centres = cluster.get("centres")
+        if not isinstance(centres, list) or not 2 <= len(centres) <= MAX_CLUSTER_CELLS:
+            raise InputError("cluster.centres", f"give a list of 2 to {MAX_CLUSTER_CELLS} [x, y] pairs (in units of the cell radius)")
+        pts = []
+        for i, c in enumerate(centres):
+            if not isinstance(c, list) or len(c) != 2:
+                raise InputError(f"cluster.centres[{i}]", f"got {quote(c)}; an [x, y] pair")
+            pts.append([float(_number(f"cluster.centres[{i}]", v)) for v in c])
+            if any(abs(v) > 1e4 for v in pts[-1]):
+                raise InputError(f"cluster.centres[{i}]", "coordinates must lie within +-1e4")
+        clean["centres"] = pts
+        if "contacts" in cluster:
+            contacts = cluster["contacts"]
+            if not isinstance(contacts, list) or len(contacts) > 6 * MAX_CLUSTER_CELLS:
+                raise InputError("cluster.contacts", "give a list of [a, b] pairs of cell numbers")
+            clean["contacts"] = contacts
+        if "radii" in cluster:
+            radii = cluster["radii"]
+            if not isinstance(radii, list) or len(radii) != len(pts):
+                raise InputError("cluster.radii", f"give one radius per cell ({len(pts)} numbers)")
+            clean["radii"] = [float(_number(f"cluster.radii[{i}]", v)) for i, v in enumerate(radii)]
+    out["cluster"] = clean
+    if "omega" not in data:
+        raise InputError("omega", "missing; give the adhesion potential, a number > 1, or a list of them")
+    out["omega"] = _numbers("omega", data["omega"], one=False, low=1.0, high=MAX_ADHESION,
+                            what="adhesion potential omega > 1 (an adhesive equilibrium needs omega > 1)")
+    if len(out["omega"]) > 20:
+        raise InputError("omega", "at most 20 values (one scan each)")
+    if "reduced_volume" not in data:
+        raise InputError("reduced_volume", "missing; give the values of v to visit, 0 < v < 1, in order")
+    vols = _numbers("reduced_volume", data["reduced_volume"], one=False, low=0.3, high=0.999,
+                    what="reduced volume v in (0.3, 0.999] (cells of v near 1 are circles and cannot adhere)")
+    if len(vols) > 200:
+        raise InputError("reduced_volume", "at most 200 values")
+    steps = [b - a for a, b in zip(vols, vols[1:])]
+    if steps and not (all(d > 0 for d in steps) or all(d < 0 for d in steps)):
+        raise InputError("reduced_volume", "the values must rise or fall monotonically (a scan visits them in order)")
+    out["reduced_volume"] = vols
+    out["back"] = _flag("back", data.get("back", False))
+    nodes = data.get("nodes_per_piece", 13)
+    if isinstance(nodes, bool) or not isinstance(nodes, int) or not 7 <= nodes <= 33:
+        raise InputError("nodes_per_piece", f"got {quote(nodes)}; a whole number from 7 to 33")
+    out["nodes_per_piece"] = nodes
+    kicks = data.get("equilibria", 0)
+    if isinstance(kicks, bool) or not isinstance(kicks, int) or not 0 <= kicks <= 12:
+        raise InputError("equilibria", f"got {quote(kicks)}; the number of soft modes to kick along when searching other stable "
+                         "states, 0 (none) to 12")
+    out["equilibria"] = kicks
     output = data.get("output", {}) or {}
     if not isinstance(output, dict):
         raise InputError("output", "must be a mapping with keys figures, report")

@@ -63,3 +63,45 @@ SQUARE_HEX = {
     "hex_R": 1.77,  # Fig. 15b: "equal period R = 1.77 in two directions with the include angel pi/3"
 }
 """Fig. 15 and the text around it."""
+
+
+# -- finite clusters (Sec. IV.A-B, Figs. 6-11) -------------------------------------------------------------
+CLUSTERS = {
+    "chain": {
+        "cells": 10, "omega": 8.0,
+        "claims": [
+            ("the straight chain keeps D2 for v below", 0.75, "Fig. 6 text: 'When v < 0.75, the formation is a straight line and has D2 "
+             "symmetry. When v > 0.75, the structure will bend and presents periodic formation.'"),
+            ("the total energy is least near v", 0.6, "Fig. 7 text ('nearby v = 0.6'); Eq. 46 for the periodic chain gives 0.58 at omega = 8"),
+        ],
+    },
+    "square3": {
+        "size": 3, "omega": 4.0,
+        "claims": [("D4 kept for 0.94 < v < 1; below, the centre cell adheres to its four diagonal neighbours", 0.94, "Fig. 9a text")],
+    },
+    "square5": {
+        "size": 5, "omega": 4.0,
+        "claims": [("D4 kept for 0.96 < v < 1; below, the corner cells adhere to the middle layer", 0.96, "Fig. 9b text")],
+    },
+    "hex7": {
+        "rings": 1, "omega": 4.0,
+        "claims": [("nearly D6 at v = 0.99", 0.99, "Fig. 10a"), ("D1 at v = 0.96", 0.96, "Fig. 10b"),
+                   ("two outer cells lose their contact with the centre below v", 0.92, "Fig. 10 text")],
+    },
+    "hex19": {
+        "rings": 2, "omega": 4.0,
+        "claims": [("nearly D6 at v = 0.99", 0.99, "Fig. 11a"), ("many shapes of very similar energy below v", 0.98, "Fig. 11 text"),
+                   ("two outer cells lose their contact with the middle layer below v", 0.92, "Fig. 11 text")],
+    },
+}
+"""What the paper says about its finite clusters (values read from its text; there are no tables)."""
+
+
+def cluster_claims(shape: str, size: int, omega: float):
+    """The paper's statements about this cluster at this omega (like for like only), or []."""
+    for entry in CLUSTERS.values():
+        key = {"chain": "cells", "square": "size", "hexagonal": "rings"}.get(shape)
+        if key in entry and entry[key] == size and entry["omega"] == omega and (
+                (shape == "chain") == ("cells" in entry)):
+            return entry["claims"]
+    return []

@@ -86,6 +86,11 @@ def write_report(result, out_dir: Path | str) -> Path:
     with building(out_dir, "run") as tmp:
         if isinstance(result, Result):
             _fill_protocol_report(result, tmp)
+        elif type(result).__name__ == "ClusterResult":
+            from ._clusters import write_cluster_report
+
+            (tmp / "protocol.yaml").write_text(result.study.to_yaml())
+            write_cluster_report(result, tmp, provenance(result.study.kind, [f"nodes per piece: {result.study.nodes_per_piece}"]))
         else:
             from ._phases import write_phase_report
 

@@ -1,0 +1,13 @@
+"""Finite clusters whose contacts form and break (paper Sec. IV.A-B), on the public engine of virtlab.discrete.
+
+scan, Scan, describe : a stable-state scan in the reduced volume (there and back), one row per state
+other_minima, Minimum : further stable states at one load (kicks along soft modes, non-overlapping descents)
+chain_shape : amplitude and half-periods of a chain of cells
+run_cluster_study, ClusterResult, arrangement_of : the ``cluster_scan`` protocol kind
+"""
+
+from ._scan import Minimum, Scan, chain_shape, describe, other_minima, scan
+from ._study import ClusterResult, ShapeRecord, arrangement_of, run_cluster_study
+
+__all__ = ["ClusterResult", "Minimum", "Scan", "ShapeRecord", "arrangement_of", "chain_shape", "describe", "other_minima",
+           "run_cluster_study", "scan"]

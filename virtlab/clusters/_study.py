@@ -1,0 +1,130 @@
+"""Running a cluster study (protocol ``cluster_scan``): build the arrangement, scan each omega, collect tables."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..discrete import Arrangement, State, cell_chain, cluster_start, from_centres, hexagonal_stack, square_stack
+from ..errors import SolverError
+from ..protocols import ClusterStudy
+from ._scan import Scan, chain_shape, describe, other_minima, scan
+
+
+def arrangement_of(spec: dict[str, Any]) -> Arrangement:
+    shape = spec["shape"]
+    if shape == "chain":
+        return cell_chain(spec["cells"])
+    if shape == "square":
+        return square_stack(spec["size"])
+    if shape == "hexagonal":
+        return hexagonal_stack(spec["rings"])
+    return from_centres(spec["centres"], contacts=spec.get("contacts"), radii=spec.get("radii"))
+
+
+@dataclass(frozen=True)
+class ShapeRecord:
+    """Outlines of a state for the figures: per cell a closed polyline, per contact a polyline."""
+
+    omega: float
+    reduced_volume: float
+    leg: str
+    cells: tuple[np.ndarray, ...]
+    contacts: tuple[np.ndarray, ...]
+    symmetry: str
+    stable: bool
+
+
+def _record(state: State, leg: str) -> ShapeRecord:
+    pr = state.problem
+    cells = tuple(state.outline(c, 24) for c in range(pr.cell_count))
+    contacts = tuple(pr.system.positions(state.x, p, (0.0, 0.0), state.lattice, np.linspace(0, 1, 12)) for p in pr.contacts)
+    from ..discrete import symmetry_of
+
+    return ShapeRecord(state.parameters.adhesion, state.parameters.volume, leg, cells, contacts, symmetry_of(state).name, state.index == 0)
+
+
+@dataclass(frozen=True, eq=False)
+class ClusterResult:
+    study: ClusterStudy
+    arrangement: Arrangement
+    tables: dict[str, pd.DataFrame]
+    values: dict[str, Any]
+    shapes: tuple[ShapeRecord, ...]
+    failures: tuple[str, ...] = ()
+    seconds: float = 0.0
+    scans: dict = field(default_factory=dict, repr=False)
+
+
+def _energy_minimum(rows: pd.DataFrame) -> float | None:
+    """The reduced volume where the stable scan's energy is least, by the envelope theorem: dE/dv = -pi sum dp_c
+    changes sign between two targets; located by linear interpolation of dE/dv (None if it does not)."""
+    rows = rows[(rows["leg"] == "scan") & rows["stable"]].sort_values("reduced_volume")
+    if len(rows) < 3:
+        return None
+    v, d = rows["reduced_volume"].to_numpy(), rows["dE_dv"].to_numpy()
+    for i in range(len(v) - 1):
+        if d[i] == 0:
+            return float(v[i])
+        if d[i] * d[i + 1] < 0:
+            return float(v[i] - d[i] * (v[i + 1] - v[i]) / (d[i + 1] - d[i]))
+    return None
+
+
+def run_cluster_study(study: ClusterStudy) -> ClusterResult:
+    started = time.perf_counter()
+    arr = arrangement_of(study.cluster)
+    order = study.nodes_per_piece - 1
+    state_rows, event_rows, stop_rows, hyst_rows, eq_rows = [], [], [], [], []
+    shapes: list[ShapeRecord] = []
+    failures: list[str] = []
+    scans: dict[float, Scan] = {}
+    for w in study.omega:
+        try:
+            start = cluster_start(arr, w, order)
+        except SolverError as err:
+            failures.append(f"omega = {w:g}: {err}")
+            continue
+        sc = scan(start, study.reduced_volume, back=study.back)
+        scans[w] = sc
+        for (leg, v), st in sc.states.items():
+            row = {"omega": w, "leg": leg, "target": v, **describe(st), "dE_dv": st.force("volume")}
+            if study.cluster["shape"] == "chain":
+                row.update(chain_shape(st))
+            state_rows.append(row)
+            if leg == "scan":
+                shapes.append(_record(st, leg))
+            if study.equilibria and leg == "scan":
+                for m in other_minima(st, study.equilibria):
+                    eq_rows.append({"omega": w, "reduced_volume": v, "source": m.source, **{k: val for k, val in describe(m.state).items()
+                                                                                          if k not in ("reduced_volume", "omega")},
+                                    "above_followed": m.state.energy - st.energy})
+        event_rows += [{"omega": w, **e} for e in sc.events()]
+        stop_rows += [{"omega": w, **s} for s in sc.stops()]
+        hyst_rows += [{"omega": w, **h} for h in sc.hysteresis()]
+    tables = {
+        "states": pd.DataFrame(state_rows),
+        "events": pd.DataFrame(event_rows, columns=["omega", "leg", "kind", "action", "reduced_volume", "cells", "energy_before",
+                                                    "energy_after", "released", "index_before", "index_after", "crossing",
+                                                    "volume_after", "graph_after"]),
+        "stops": pd.DataFrame(stop_rows, columns=["omega", "leg", "reason", "reduced_volume", "message"]),
+    }
+    if study.back:
+        tables["hysteresis"] = pd.DataFrame(hyst_rows, columns=["omega", "reduced_volume", "energy_out", "energy_back", "symmetry_out",
+                                                                "symmetry_back", "graph_out", "graph_back"])
+    if study.equilibria:
+        tables["equilibria"] = pd.DataFrame(eq_rows)
+    values: dict[str, Any] = {"cells": arr.cells, "contacts_at_start": len(arr.contacts)}
+    states = tables["states"]
+    if len(states):
+        for w in study.omega:
+            sub = states[states["omega"] == w]
+            if len(sub):
+                v_min = _energy_minimum(sub)
+                values[f"energy_minimum_volume[{w:g}]"] = v_min
+    return ClusterResult(study, arr, tables, values, tuple(shapes), tuple(failures), time.perf_counter() - started, scans)
