@@ -129,7 +129,8 @@ def _paper_section(result) -> list[str]:
             continue
         lines += [f"Like for like (the same cluster, ω = {w:g}); the paper's statements, from its text:", ""]
         for text, value, where in claims:
-            lines.append(f"- paper: {text} ≈ {value:g} ({where})")
+            said = text if f"{value:g}" in text else f"{text} ≈ {value:g}"
+            lines.append(f"- paper: {said} ({where})")
         lines.append("")
     if not lines:
         lines = ["The paper has no statement about this cluster at these ω.", ""]
@@ -173,7 +174,11 @@ def write_cluster_report(result, tmp: Path, provenance: list[str]) -> None:
                                                                            "index_before", "index_after", "crossing", "released"]], 7), ""]
     if "hysteresis" in result.tables:
         h = result.tables["hysteresis"]
-        lines += ["## There and back", "", "No difference between the way out and the way back." if not len(h) else markdown_table(h, 7), ""]
+        stops = result.tables["stops"]
+        went_back = (stops["leg"] == "back").any()
+        text = (markdown_table(h, 7) if len(h) else "No difference between the way out and the way back (contact graph, symmetry, "
+                "energy to 1e-8).") if went_back else "Not run: the scan stopped before its last value (see the findings)."
+        lines += ["## There and back", "", text, ""]
     if "equilibria" in result.tables and len(result.tables["equilibria"]):
         e = result.tables["equilibria"]
         lines += ["## Other stable states", "", "Kicks along the softest modes and descents that keep the cells apart; duplicates removed.", "",
