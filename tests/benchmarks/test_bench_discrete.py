@@ -75,19 +75,42 @@ def test_stability_eigenvalue_costs_less_than_the_relaxation_twice(benchmark):
     scene = Scene("square", OMEGA)
     spacings = np.linspace(r0, r0 + 0.5 * (r_fail - r0), 20)
     with_eig = benchmark.pedantic(lambda: DiscreteSolver(NODES, stability=True).relax(scene, spacings), rounds=2, iterations=1)
-    assert with_eig.min_eigenvalue is not None
+    assert with_eig.index is not None and np.all(with_eig.index >= -1)
     t_with = best_of(lambda: DiscreteSolver(NODES, stability=True).relax(scene, spacings), 2)
     t_without = best_of(lambda: DiscreteSolver(NODES, stability=False).relax(scene, spacings), 2)
     assert t_with < 3.0 * t_without, (t_with, t_without)
 
 
-@pytest.mark.benchmark(group="discrete-reduced-domain")
-@pytest.mark.parametrize("lattice", ["square", "hexagonal"])
-def test_reduced_domain_is_faster_than_the_full_cell(benchmark, lattice):
-    r0, r_fail = _range(lattice)
-    scene = Scene(lattice, OMEGA)
-    spacings = np.linspace(r0, r0 + 0.9 * (r_fail - r0), 20)
-    benchmark.pedantic(lambda: DiscreteSolver(NODES, symmetry="reduced").relax(scene, spacings), rounds=3, iterations=1)
-    t_reduced = best_of(lambda: DiscreteSolver(NODES, symmetry="reduced").relax(scene, spacings), 3)
-    t_full = best_of(lambda: DiscreteSolver(NODES, stability=False).relax(scene, spacings), 3)
-    assert t_reduced < 0.7 * t_full, (t_reduced, t_full)
+def _cluster_relaxation(arr, order: int = 10):
+    """Newton at dp = 0 from the cut-circle start of a cluster (the first solve of cluster_start): one relaxation."""
+    from virtlab.discrete import Layout, Parameters, Problem, System, initial_multipliers
+    from virtlab.discrete._arrangements import start_angle, start_shape  # reaches inside: the start before any solve
+
+    top, x = start_shape(arr, order, start_angle(arr))
+    cluster = top.cluster()
+    lay = Layout(cluster, order, ())
+    pr = Problem(cluster, order, windings=System.tangent_offsets_from(cluster, order, x), gauge_point=x[lay.junction(0)].copy(),
+                 gauge_angle=float(x[lay.theta(0)][0]))
+    params = Parameters(adhesion=4.0)
+    z = pr.pack(x, initial_multipliers(pr, x, params), params)
+    return lambda: pr.solve(z, params, max_iter=40)
+
+
+@pytest.mark.benchmark(group="cluster-scaling")
+@pytest.mark.parametrize("family", ["chain", "hexagonal"])
+def test_cost_of_a_cluster_relaxation_grows_about_linearly_with_the_cells(benchmark, family):
+    """Sparse KKT (COLAMD-ordered LU above 1500 rows): the cost per relaxation against the number of cells,
+    fitted as a power law; the exponent is asserted below 1.5 (a dense solve would be 3)."""
+    from virtlab.discrete import cell_chain, hexagonal_stack
+
+    arrs = [cell_chain(n) for n in (2, 10, 100)] if family == "chain" else [hexagonal_stack(r) for r in (1, 2, 4)]
+    cells, times = [], []
+    for arr in arrs:
+        relax = _cluster_relaxation(arr)
+        relax()
+        cells.append(arr.cells)
+        times.append(best_of(relax, 3))
+    benchmark.pedantic(_cluster_relaxation(arrs[-1]), rounds=1, iterations=1)
+    slope = float(np.polyfit(np.log(cells[1:]), np.log(times[1:]), 1)[0])
+    benchmark.extra_info.update({"cells": cells, "seconds": times, "exponent": slope})
+    assert slope < 1.5, (cells, times, slope)
