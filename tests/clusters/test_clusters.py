@@ -16,6 +16,7 @@ import pytest
 from tests.references import cluster_reference as ref
 from virtlab.discrete import (
     ContinuationOptions,
+    augmented_index,
     cell_chain,
     cluster_start,
     continuation,
@@ -129,6 +130,23 @@ def test_the_d6_stack_breaks_symmetry_at_a_double_crossing():
     assert np.sum(lo_after < 0) - np.sum(lo_before < 0) == 2
     assert np.sign(np.prod(lo_before[:2])) == np.sign(np.prod(lo_after[:2]))  # the determinant's sign is blind to it
     assert symmetry_of(before).name == "D6"
+
+
+def test_the_sparse_count_of_the_index_agrees_with_the_dense_inertia_and_the_eigenvalues():
+    """Large clusters count their index from ``H + rho J^T J`` (no dense factorisation); on the D6 stack either
+    side of its double crossing it must give the dense KKT inertia's count and the constrained eigenvalues' one."""
+    start = cluster_start(hexagonal_stack(1), 4.0, 8)
+    br = continuation(start.problem, start, "volume", ContinuationOptions(targets=(0.970,), watch_contacts=False), direction=-1.0)
+    seen = set()
+    for bp in list(br.points[:: max(1, len(br.points) // 8)]) + [br.points[-1]]:
+        st = bp.state
+        lowest = st.spectrum(8).eigenvalues
+        if np.min(np.abs(lowest)) < 1e-6:
+            continue  # at the crossing itself no count is decided
+        sparse = augmented_index(st.evaluation.matrix(), st.problem.m)
+        assert sparse == st.index == int(np.sum(lowest < 0)) < 8
+        seen.add(sparse)
+    assert 0 in seen and len(seen) >= 3, seen
 
 
 def test_a_contact_that_vanishes_is_located_and_its_length_extrapolates_to_zero():

@@ -13,6 +13,7 @@ Engine
 ------
 newton, initial_multipliers : stationary states (minima and saddles)
 constrained_spectrum, Spectrum, energy_along, project_onto_constraints, metric : stability (the index, counted in full)
+augmented_index : the index of a KKT matrix too large for a dense factorisation (from ``H + rho J^T J``)
 spectral, Spectral : the nodes, quadrature and differentiation of one spectral piece
 continuation, ContinuationOptions, Branch, BranchPoint, Event, Stop, StopReason : one pseudo-arclength engine
 critical_modes, switch_branch : branch switching at a located bifurcation
@@ -69,6 +70,7 @@ from ._geometry import (
 )
 from ._graph import Cluster, Piece, Pull, Traversal, Wall, doublet, glue, periodic_lattice
 from ._lattices import lattice_geometry, lattice_start, with_area
+from ._linalg import augmented_index
 from ._newton import initial_multipliers, newton
 from ._problem import PARAMETER_NAMES, Cells, Geometry, ParameterName, Parameters, Problem, State
 from ._solver import DiscreteSolver, choose_resolution, feasibility_limit, force_free_between, symmetric_cell_stability
@@ -94,6 +96,6 @@ __all__ = [
     "constrained_spectrum", "contact_straightness", "contact_tilts", "continuation", "critical_modes", "descend",
     "distance_to_polyline", "doublet", "energy_along", "feasibility_limit", "follow", "force_free_between", "glue", "initial_multipliers", "stabilised",
     "lattice_geometry", "lattice_start", "lattice_vectors", "neighbour_gap", "newton", "outline", "overlap_depth", "periodic_lattice",
-    "project_onto_constraints", "Spectral", "spectral", "metric",
+    "project_onto_constraints", "Spectral", "spectral", "metric", "augmented_index",
     "switch_branch", "symmetric_cell_stability", "with_area", "winding_numbers",
 ]

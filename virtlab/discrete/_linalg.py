@@ -9,8 +9,14 @@ than LU here and gives the **inertia** of ``K`` for free.  By Sylvester's law an
 
 ``Z`` a basis of the null space of ``J``: the number of negative eigenvalues of ``K`` minus ``m`` is the
 number of unstable directions of the constrained Hessian, counted in full, whatever the metric.
-Sparse systems (large clusters) use SuperLU; their inertia is computed on request (dense below
-:data:`INERTIA_DENSE_LIMIT`, else not available: :class:`InertiaUnavailable`).
+Sparse systems (large clusters) use SuperLU; their index is counted from the augmented Hessian
+``A = H + rho J^T J`` (Finsler/Debreu): writing ``x = Z a + Y b`` with ``Y`` spanning the rows of ``J``, the
+Schur complement of ``A``'s ``Y`` block is ``Z^T H Z - O(|H|^2 / (rho s^2))`` (``s`` the least singular
+value of ``J``), so for ``rho`` large enough ``A`` has exactly ``index`` negative eigenvalues.  ``A`` has no
+zero block, so SuperLU in symmetric mode with diagonal pivots (``P A P^T = L D L^T``) gives its inertia
+by Sylvester's law.  The count is accepted only when it is the same at ``rho`` and ``100 rho`` and no pivot
+is negligible; otherwise the dense inertia decides it (up to :data:`INERTIA_DENSE_LIMIT` rows), or
+:class:`InertiaUnavailable` says why.
 """
 
 from __future__ import annotations
@@ -104,6 +110,19 @@ class Factor:
             raise SolverError("singular KKT matrix: the state is at a bifurcation or the constraints are degenerate")
         return out
 
+    def constrained_index(self, m: int) -> int:
+        """Unstable directions of the constrained Hessian (``m`` constraint rows last), counted in full."""
+        if self.sparse and self._inertia is None:
+            try:
+                return augmented_index(self._matrix, m)
+            except InertiaUnavailable:
+                if self.size > INERTIA_DENSE_LIMIT:
+                    raise
+        neg = self.inertia.negative - m
+        if neg < 0:
+            raise SolverError("the constraint Jacobian is rank deficient here: the index is undefined")
+        return int(neg)
+
     @property
     def inertia(self) -> Inertia:
         if self._inertia is None:
@@ -116,6 +135,36 @@ class Factor:
             lu, ipiv, _ = sla.lapack.dsytrf(dense, lower=1, lwork=_sytrf_lwork(self.size))
             self._inertia = _inertia_from_ldl(lu, ipiv)
         return self._inertia
+
+
+AUGMENTED_RHO = (1e3, 1e5)  # rho in units of max|H| / median |J_i|^2: the count must agree at both
+PIVOT_FLOOR = 1e-13  # a diagonal pivot below this times the largest makes the count unreliable
+
+
+def _negative_pivots(matrix) -> int:
+    lu = spla.splu(sp.csc_matrix(matrix), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
+    if not np.array_equal(lu.perm_r, lu.perm_c):
+        raise InertiaUnavailable("the augmented Hessian needed off-diagonal pivots: its inertia is not read off the factorisation")
+    d = lu.U.diagonal()
+    if float(np.min(np.abs(d))) <= PIVOT_FLOOR * float(np.max(np.abs(d))):
+        raise InertiaUnavailable("a pivot of the augmented Hessian is negligible (the state is at or near a bifurcation): the index is not decided")
+    return int(np.count_nonzero(d < 0))
+
+
+def augmented_index(matrix, m: int) -> int:
+    """The index of a sparse KKT matrix ``[[H, J^T], [J, 0]]`` (``m`` constraint rows) from ``H + rho J^T J``."""
+    k = sp.csc_matrix(matrix)
+    n = k.shape[0] - m
+    h, j = k[:n, :n], k[n:, :n]
+    rows = np.asarray(j.multiply(j).sum(axis=1)).ravel()
+    if np.any(rows == 0):
+        raise SolverError("the constraint Jacobian has a zero row: the index is undefined")
+    unit = float(abs(h).max()) / float(np.median(rows))
+    jtj = (j.T @ j).tocsc()
+    counts = [_negative_pivots(h + (f * unit) * jtj) for f in AUGMENTED_RHO]
+    if counts[0] != counts[1]:
+        raise InertiaUnavailable(f"the augmented count changes with rho ({counts[0]} and {counts[1]} negative pivots): the index is not decided")
+    return counts[1]
 
 
 def factorize(matrix) -> Factor:

@@ -10,9 +10,13 @@ are capped at one radian.
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
 from ._linalg import factorize
+
+SPARSE_LSTSQ_ROWS = 2000  # above this many constraint rows the start's multipliers come from sparse normal equations
 from ._problem import Parameters, Problem, State
 from ._threads import one_thread
 
@@ -22,8 +26,13 @@ def initial_multipliers(problem: Problem, x: np.ndarray, params: Parameters) -> 
     z = problem.pack(x, np.zeros(problem.m), params)
     ev = problem.evaluate(z, params)
     jac = ev.constraint_jacobian
-    jac = jac.toarray() if hasattr(jac, "toarray") else jac
     grad = ev.residual[: problem.n_x + problem.n_q]
+    if sp.issparse(jac) and jac.shape[0] > SPARSE_LSTSQ_ROWS:  # normal equations J J^T lam = -J grad (J has full row rank)
+        try:
+            return spla.splu(sp.csc_matrix(jac @ jac.T)).solve(-(jac @ grad))
+        except RuntimeError:
+            pass  # rank deficient: the dense least-squares solution below
+    jac = jac.toarray() if hasattr(jac, "toarray") else jac
     lam, *_ = np.linalg.lstsq(jac.T, -grad, rcond=None)
     return lam
 

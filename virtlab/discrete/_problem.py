@@ -568,10 +568,7 @@ class State:
     @cached_property
     def index(self) -> int:
         """Unstable directions of the constrained Hessian, counted in full (KKT inertia minus constraints)."""
-        neg = self.kkt_factor.inertia.negative - self.problem.m
-        if neg < 0:
-            raise SolverError("the constraint Jacobian is rank deficient here: the index is undefined")
-        return int(neg)
+        return self.kkt_factor.constrained_index(self.problem.m)
 
     @property
     def stable(self) -> bool:

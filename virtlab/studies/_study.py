@@ -259,11 +259,11 @@ def _check_key(field: str, key: str) -> None:
 
 def _check_base(raw: dict[str, Any], source: str, varied: set[str]) -> None:
     """The base protocol must be valid, except in the fields the study varies."""
-    from ..protocols import Protocol
+    from ..protocols import load_protocol
     from ..units import resolve_omega
 
     try:
-        Protocol.from_dict(resolve_omega(raw))
+        load_protocol(resolve_omega(raw))
     except InputError as exc:
         if exc.field in varied or exc.field.split(".")[0] in varied or (exc.field == "omega" and "units" in varied):
             return

@@ -33,6 +33,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from ..errors import InputError, SolverError, quote
@@ -52,23 +53,37 @@ _ADDRESS = re.compile(r"^(?:(?:tcp|tls|ucx|ws|wss)://)?(?:\[[0-9A-Fa-f:.]+\]|[A-
 def run_point(point: Point, store_curve: bool = False) -> PointOutcome:
     """Run one point (in a worker): validate its protocol, run it, return its tables or its error."""
     from .. import run
-    from ..protocols import Protocol
+    from ..protocols import load_protocol
     from ..units import resolve_omega
 
     started_at, started = time.time(), time.perf_counter()
     worker = _worker_name()
     try:
-        protocol = Protocol.from_dict(resolve_omega(point.protocol))
-        result = run(protocol)
+        protocol = load_protocol(resolve_omega(point.protocol))
+        summary, curve = point_tables(run(protocol))
     except (InputError, SolverError) as exc:
         return PointOutcome(point.key, "failed", f"{type(exc).__name__}: {exc}", None, None, started_at,
                             time.perf_counter() - started, worker)
     except Exception as exc:  # a bug at one point must not stop a sweep of thousands; the message is kept
         return PointOutcome(point.key, "failed", f"{type(exc).__name__}: {exc}", None, None, started_at,
                             time.perf_counter() - started, worker)
-    curve = _records(result.curve) if store_curve else None
-    return PointOutcome(point.key, "done", None, _records(result.summary), curve, started_at,
+    return PointOutcome(point.key, "done", None, _records(summary), _records(curve) if store_curve else None, started_at,
                         time.perf_counter() - started, worker)
+
+
+def point_tables(result) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """A point's summary (one row per summarised state) and curve, whatever kind of protocol it ran.
+
+    A load test gives its summary and curve tables; an experiment, cluster scan or phase study gives one
+    summary row of its named scalar values (numbers, flags, text) and its first table as the curve
+    (an experiment's ``states``).
+    """
+    if hasattr(result, "summary") and hasattr(result, "curve"):
+        return result.summary, result.curve
+    row = {k: v for k, v in result.values.items() if isinstance(v, (bool, int, float, str, np.generic)) or v is None}
+    tables = result.tables
+    curve = tables.get("states", next(iter(tables.values()), pd.DataFrame())) if tables else pd.DataFrame()
+    return pd.DataFrame([row]), curve
 
 
 def _worker_name() -> str:
