@@ -38,6 +38,9 @@ class Touching(SolverError):
         super().__init__("the descent brings two cells into contact", state=state)
 
 
+DESCENT_LIMIT = 12000  # unknowns: above this the dense reduced Hessian (and its eigenproblem) is not attempted
+
+
 class VanishingPiece(SolverError):
     """A descent that shortens a piece to zero: the stable state it heads for has another contact graph."""
 
@@ -91,6 +94,9 @@ def descend(state: State, direction: np.ndarray | None = None, eps: float = 0.0,
     """
     pr = state.problem
     n = pr.n_x + pr.n_q
+    if n > DESCENT_LIMIT:  # its projections and eigenproblems are dense: O(n^2) memory, O(n^3) time per step
+        raise SolverError(f"the descent to a stable state is dense and the cluster has {n} unknowns (at most {DESCENT_LIMIT}): "
+                          "no stable state is sought from this unstable one", state=state)
     x = state.z[:n].copy()
     if direction is not None and eps:
         kick = eps * np.asarray(direction, dtype=float)

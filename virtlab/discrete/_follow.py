@@ -266,7 +266,9 @@ def _settle(state: State, newton_first: bool, max_changes: int = 12, released_pa
     """The stable state a carried-over state relaxes to, the contact graph changing on the way if it must.
 
     Newton first where the change is expected to be continuous (a contact that has just detached), else a
-    descent (a contact that has just formed zips open or lets go).  A contact that the descent shortens to zero
+    descent (a contact that has just formed zips open or lets go).  A large cluster (a sparse KKT system, where
+    the descent's dense projections cost ``O(n^3)``) tries Newton first always; its state is taken only if it is
+    stable, overlap-free and no point contact pulls, else the descent decides.  A contact that the descent shortens to zero
     detaches and the descent goes on on the new graph (a cell zipping onto one neighbour can let go of
     another); a free arc shortened to zero, or cells left overlapping, end it with the reason.
     """
@@ -277,10 +279,11 @@ def _settle(state: State, newton_first: bool, max_changes: int = 12, released_pa
     pressed: set[tuple[int, int]] = set()
     for _ in range(max_changes):
         candidate = None
-        if newton_first:
+        if newton_first or not state.evaluation.system.dense:
             try:
                 s = state.problem.solve(state.z, state.parameters, max_iter=20)
-                if s.index == 0 and least_gap(s) >= -1e-9:
+                pulls = not newton_first and len(point_forces(s)) and point_forces(s).min() < 0
+                if s.index == 0 and least_gap(s) >= -1e-9 and not pulls:
                     candidate = s
             except SolverError:
                 pass

@@ -14,13 +14,14 @@ Sparse systems (large clusters) use SuperLU; their index is counted from the aug
 Schur complement of ``A``'s ``Y`` block is ``Z^T H Z - O(|H|^2 / (rho s^2))`` (``s`` the least singular
 value of ``J``), so for ``rho`` large enough ``A`` has exactly ``index`` negative eigenvalues.  ``A`` has no
 zero block, so SuperLU in symmetric mode with diagonal pivots (``P A P^T = L D L^T``) gives its inertia
-by Sylvester's law.  The count is accepted only when it is the same at ``rho`` and ``100 rho`` and no pivot
-is negligible; otherwise the dense inertia decides it (up to :data:`INERTIA_DENSE_LIMIT` rows), or
+by Sylvester's law.  The count never rises with ``rho``; it is accepted when it is the same at two ``rho``
+a hundred times apart and no pivot is negligible; otherwise the dense inertia decides it (up to :data:`INERTIA_DENSE_LIMIT` rows), or
 :class:`InertiaUnavailable` says why.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -137,16 +138,16 @@ class Factor:
         return self._inertia
 
 
-AUGMENTED_RHO = (1e3, 1e5)  # rho in units of max|H| / median |J_i|^2: the count must agree at both
-PIVOT_FLOOR = 1e-13  # a diagonal pivot below this times the largest makes the count unreliable
+AUGMENTED_RHO = (1e4, 1e6, 1e8)  # rho in units of max|H| / median |J_i|^2: two in a row must agree
+PIVOT_FLOOR = 1e-11  # a diagonal pivot below this times max|H| makes the count unreliable
 
 
-def _negative_pivots(matrix) -> int:
+def _negative_pivots(matrix, scale: float) -> int:
     lu = spla.splu(sp.csc_matrix(matrix), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
     if not np.array_equal(lu.perm_r, lu.perm_c):
         raise InertiaUnavailable("the augmented Hessian needed off-diagonal pivots: its inertia is not read off the factorisation")
     d = lu.U.diagonal()
-    if float(np.min(np.abs(d))) <= PIVOT_FLOOR * float(np.max(np.abs(d))):
+    if float(np.min(np.abs(d))) <= PIVOT_FLOOR * scale:
         raise InertiaUnavailable("a pivot of the augmented Hessian is negligible (the state is at or near a bifurcation): the index is not decided")
     return int(np.count_nonzero(d < 0))
 
@@ -159,12 +160,16 @@ def augmented_index(matrix, m: int) -> int:
     rows = np.asarray(j.multiply(j).sum(axis=1)).ravel()
     if np.any(rows == 0):
         raise SolverError("the constraint Jacobian has a zero row: the index is undefined")
-    unit = float(abs(h).max()) / float(np.median(rows))
+    scale = float(abs(h).max())
+    unit = scale / float(np.median(rows))
     jtj = (j.T @ j).tocsc()
-    counts = [_negative_pivots(h + (f * unit) * jtj) for f in AUGMENTED_RHO]
-    if counts[0] != counts[1]:
-        raise InertiaUnavailable(f"the augmented count changes with rho ({counts[0]} and {counts[1]} negative pivots): the index is not decided")
-    return counts[1]
+    counts = []
+    for f in AUGMENTED_RHO:  # the count can only fall as rho grows (the Schur complement rises to Z^T H Z)
+        counts.append(_negative_pivots(h + (f * unit) * jtj, scale))
+        if len(counts) >= 2 and counts[-1] == counts[-2]:
+            return counts[-1]
+    raise InertiaUnavailable(f"the augmented count changes with rho ({', '.join(map(str, counts))} negative pivots at rho = "
+                             f"{', '.join(f'{f:.0e}' for f in AUGMENTED_RHO)}): the state is too near a bifurcation for the index to be decided")
 
 
 def factorize(matrix) -> Factor:
@@ -186,10 +191,20 @@ def lu_solver(matrix):
 def rank_margin(jacobian) -> float:
     """Smallest over largest singular value of the row-normalised constraint Jacobian (0: degenerate rows).
 
-    Dense only (the clusters' constraint Jacobians are well-conditioned by construction except at the
-    feasibility edge of a fixed-area lattice cell, which is small).
+    A sparse Jacobian (a large cluster) gets the extreme eigenvalues of ``J J^T`` by Lanczos (shift-invert
+    at 0 for the least; a singular ``J J^T`` is margin 0).
     """
-    jac = jacobian.toarray() if sp.issparse(jacobian) else np.asarray(jacobian)
+    if sp.issparse(jacobian):
+        rows = np.sqrt(np.asarray(jacobian.multiply(jacobian).sum(axis=1)).ravel())
+        jn = sp.diags(1.0 / np.where(rows > 0, rows, 1.0)) @ jacobian
+        gram = sp.csc_matrix(jn @ jn.T)
+        try:
+            least = spla.eigsh(gram, k=1, sigma=0.0, which="LM", return_eigenvectors=False)[0]
+        except RuntimeError:  # exactly singular
+            return 0.0
+        most = spla.eigsh(gram, k=1, which="LA", return_eigenvectors=False)[0]
+        return float(math.sqrt(max(least, 0.0) / most))
+    jac = np.asarray(jacobian)
     norms = np.linalg.norm(jac, axis=1, keepdims=True)
     sv = np.linalg.svd(jac / np.where(norms > 0, norms, 1.0), compute_uv=False)
     return float(sv[-1] / sv[0])

@@ -15,8 +15,6 @@ import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
 from ._linalg import factorize
-
-SPARSE_LSTSQ_ROWS = 2000  # above this many constraint rows the start's multipliers come from sparse normal equations
 from ._problem import Parameters, Problem, State
 from ._threads import one_thread
 
@@ -27,7 +25,7 @@ def initial_multipliers(problem: Problem, x: np.ndarray, params: Parameters) -> 
     ev = problem.evaluate(z, params)
     jac = ev.constraint_jacobian
     grad = ev.residual[: problem.n_x + problem.n_q]
-    if sp.issparse(jac) and jac.shape[0] > SPARSE_LSTSQ_ROWS:  # normal equations J J^T lam = -J grad (J has full row rank)
+    if sp.issparse(jac):  # normal equations J J^T lam = -J grad (J has full row rank)
         try:
             return spla.splu(sp.csc_matrix(jac @ jac.T)).solve(-(jac @ grad))
         except RuntimeError:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
 from ._threads import one_thread
@@ -76,6 +77,18 @@ def constrained_spectrum(state, count: int | None = 6) -> Spectrum:
     return Spectrum(mu, z @ u, state.index)
 
 
+def least_norm_step(jac, rhs: np.ndarray) -> np.ndarray:
+    """The least-norm ``dx`` with ``J dx = rhs``: ``J^T (J J^T)^-1 rhs`` by a sparse factorisation for a sparse
+    ``J`` of full row rank (a large cluster), else (or if ``J J^T`` is singular) dense least squares."""
+    if sp.issparse(jac):
+        try:
+            return jac.T @ spla.splu(sp.csc_matrix(jac @ jac.T)).solve(rhs)
+        except RuntimeError:  # rank deficient
+            jac = jac.toarray()
+    dx, *_ = np.linalg.lstsq(np.asarray(jac), rhs, rcond=None)
+    return dx
+
+
 def project_onto_constraints(state, x: np.ndarray, *, tol: float = 1e-13, max_iter: int = 60, max_step: float | None = None) -> np.ndarray:
     """Nearest point (to first order) of ``(x, q)`` with ``g = 0``: damped minimum-norm Gauss-Newton steps.
 
@@ -91,9 +104,7 @@ def project_onto_constraints(state, x: np.ndarray, *, tol: float = 1e-13, max_it
             break
         if float(np.max(np.abs(g))) <= tol:
             return x
-        jac = ev.constraint_jacobian
-        jac = jac.toarray() if sp.issparse(jac) else jac
-        dx, *_ = np.linalg.lstsq(jac, -g, rcond=None)
+        dx = least_norm_step(ev.constraint_jacobian, -g)
         alpha = 1.0
         if max_step is not None:
             big = float(np.max(np.abs(dx)))
