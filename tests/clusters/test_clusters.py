@@ -132,6 +132,20 @@ def test_the_d6_stack_breaks_symmetry_at_a_double_crossing():
     assert symmetry_of(before).name == "D6"
 
 
+def test_the_direct_start_at_a_volume_is_the_state_the_homotopy_reaches():
+    """cluster_start(volume=v) (one fixed-area Newton from the cut circles) against the default route (free areas,
+    then a homotopy in the areas, then a continuation in v): the same stable D6 state, energy to 1e-9."""
+    arr = hexagonal_stack(1)
+    direct = cluster_start(arr, 4.0, 10, volume=0.985)
+    path = follow(cluster_start(arr, 4.0, 10), "volume", [0.985], topology="fixed")
+    assert path.stop.success, path.stop.message
+    other = path.targets[-1].state
+    assert direct.index == other.index == 0
+    assert symmetry_of(direct).name == "D6"
+    assert abs(direct.energy - other.energy) < 1e-9 * abs(other.energy)
+    assert abs(direct.parameters.volume - 0.985) < 1e-15
+
+
 def test_the_sparse_count_of_the_index_agrees_with_the_dense_inertia_and_the_eigenvalues():
     """Large clusters count their index from ``H + rho J^T J`` (no dense factorisation); on the D6 stack either
     side of its double crossing it must give the dense KKT inertia's count and the constrained eigenvalues' one."""

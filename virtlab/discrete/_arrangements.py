@@ -254,8 +254,13 @@ def start_angle(arr: Arrangement) -> float:
 
 
 def cluster_start(arr: Arrangement, adhesion: float, order: int, *, cells: Cells | None = None, adhesion_table: dict | None = None,
-                  beta: float | None = None, tol: float = 1e-10) -> State:
+                  beta: float | None = None, tol: float = 1e-10, volume: float | None = None) -> State:
     """An equilibrium of the cluster with the cells' areas fixed, every cell at one reduced volume.
+
+    ``volume`` given: one Newton solve with every cell's area fixed at ``pi r^2 volume`` straight from the cut
+    circles.  It keeps the start's symmetry (check the state's index: it may be a saddle) and is the route for
+    large clusters and for square stacks, whose free-area state (below) is unstable and far from the fixed-area
+    one; away from v = 1 (say v <= 0.99) the length and area constraints are well apart.  Otherwise:
 
     Three solves, each from the last: Newton without area constraint (dp = 0) from the cut circles, where
     the multipliers are well determined (near v = 1 the length and area constraints of a near-circle are
@@ -272,6 +277,17 @@ def cluster_start(arr: Arrangement, adhesion: float, order: int, *, cells: Cells
     windings = System.tangent_offsets_from(cluster, order, x)
     common = dict(windings=windings, gauge_point=x[lay.junction(0)].copy(), gauge_angle=float(x[lay.theta(0)][0]),
                   adhesion_table=adhesion_table)
+    if volume is not None:
+        if not 0.0 < volume < 1.0:
+            raise InputError("volume", f"got {volume!r}; allowed: a reduced volume in (0, 1)")
+        at = Cells(cells.count, cells.perimeter, cells.rigidity, tuple(float(volume) if v is None else float(v) for v in cells.volume), cells.kind)
+        pr = Problem(cluster, order, cells=at, area=True, **common)
+        params = Parameters(adhesion=float(adhesion), volume=float(volume))
+        try:
+            return pr.solve(pr.pack(x, initial_multipliers(pr, x, params), params), params, tol=tol, max_iter=80)
+        except SolverError as err:
+            raise SolverError(f"no equilibrium of {arr.name} at v = {volume:g} found from the cut circles: {err}",
+                              residual=err.residual, state=err.state) from None
     free_cells = Cells(cells.count, cells.perimeter, cells.rigidity, (None,) * cells.count, cells.kind)
     relaxed = Problem(cluster, order, cells=free_cells, area=False, **common)
     params = Parameters(adhesion=float(adhesion))
