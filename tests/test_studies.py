@@ -390,3 +390,30 @@ def test_study_report_elsewhere_builds_its_own_folder_and_leaves_the_store_as_it
     assert not list((tmp_path / "sweep").glob("study.sqlite-*"))  # read without even the WAL index files
     assert main(["study-report", str(tmp_path / "sweep"), "--out", str(tmp_path / "sweep" / "figures")]) == 2
     assert "holds files that virtlab did not write" in capsys.readouterr().err
+
+
+# -- sweeps of experiments and clusters ------------------------------------------------------
+def test_cluster_size_is_a_sweep_dimension_on_dask_and_each_point_is_the_direct_run(tmp_path):
+    """A cluster_pull swept over the chain's length on a Dask cluster: each stored point holds the values of the
+    same protocol run directly (a second route), and a key that is not a field of that kind is refused."""
+    distributed = pytest.importorskip("dask.distributed")
+    from virtlab import load_protocol, run
+
+    base = {"name": "pull", "protocol": "cluster_pull", "cluster": {"shape": "chain", "cells": 2}, "omega": 4,
+            "reduced_volume": 0.9, "extension": [0.1, 0.3], "branch": "stable", "nodes_per_piece": 9}
+    (tmp_path / "pull.yaml").write_text(yaml.safe_dump(base, sort_keys=False))
+    path = tmp_path / "size.yaml"
+    path.write_text(yaml.safe_dump({"name": "size", "protocol": "pull.yaml", "vary": {"cluster.cells": [2, 3, 4]}}))
+    study = load_study(path)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        sweep = run_study(study, tmp_path / "out", scheduler=cluster.scheduler_address, progress=False, export=False)
+    assert (sweep.computed, sweep.failed) == (3, 0)
+    table = sweep.results.set_index("param_cluster_cells")
+    for n in (2, 3, 4):
+        direct = run(load_protocol({**base, "cluster": {"shape": "chain", "cells": n}})).values
+        assert table.loc[n, "pull_off_force"] == pytest.approx(direct["pull_off_force"], rel=1e-12)
+        assert table.loc[n, "rest_separation"] == pytest.approx(direct["rest_separation"], rel=1e-12)
+    assert table["rest_separation"].is_monotonic_increasing  # a longer chain is held farther apart
+    path.write_text(yaml.safe_dump({"name": "size", "protocol": "pull.yaml", "vary": {"lattice": ["chain"]}}))
+    with pytest.raises(InputError, match="vary.lattice: not a protocol field of cluster_pull; allowed: branch, cluster"):
+        load_study(path)

@@ -280,8 +280,7 @@ def cluster_start(arr: Arrangement, adhesion: float, order: int, *, cells: Cells
     if volume is not None:
         if not 0.0 < volume < 1.0:
             raise InputError("volume", f"got {volume!r}; allowed: a reduced volume in (0, 1)")
-        at = Cells(cells.count, cells.perimeter, cells.rigidity, tuple(float(volume) if v is None else float(v) for v in cells.volume), cells.kind)
-        pr = Problem(cluster, order, cells=at, area=True, **common)
+        pr = Problem(cluster, order, cells=cells, area=True, **common)  # cells without their own v follow ``volume``
         params = Parameters(adhesion=float(adhesion), volume=float(volume))
         try:
             return pr.solve(pr.pack(x, initial_multipliers(pr, x, params), params), params, tol=tol, max_iter=80)

@@ -591,3 +591,14 @@ def validate_experiment(data: dict[str, Any]) -> dict[str, Any]:
                          "adhesion as plate_adhesion (omega_w = w_plate R_cell^2 / kappa, dimensionless)")
     out["units"] = units
     return out
+
+
+def top_fields(kind) -> set[str]:
+    """The top-level fields a protocol of ``kind`` (its ``protocol:`` value) may have."""
+    if kind in PHASE_KINDS:
+        return _PHASE_COMMON | _PHASE_KEYS[kind]
+    if kind in CLUSTER_KINDS:
+        return set(_CLUSTER_KEYS)
+    if kind in EXPERIMENT_KINDS:
+        return set(_EXPERIMENT_KEYS[kind])
+    return set(_TOP_KEYS)

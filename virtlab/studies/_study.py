@@ -237,7 +237,7 @@ def _with_overrides(raw: dict[str, Any], overrides: dict[str, Any], *, field: st
     for key, value in overrides.items():
         if not isinstance(key, str) or not key:
             raise InputError(field, f"keys must be dotted protocol fields, got {quote(key)}")
-        _check_key(field, key)
+        _check_key(field, key, raw.get("protocol") if isinstance(raw, dict) else None)
         items.append((key, value))
     out = _schema.apply_overrides(raw, [])  # a deep copy
     for key, value in items:
@@ -245,14 +245,15 @@ def _with_overrides(raw: dict[str, Any], overrides: dict[str, Any], *, field: st
     return out
 
 
-def _check_key(field: str, key: str) -> None:
-    """A varied or fixed key must name a protocol field (a typo should not fail every point)."""
+def _check_key(field: str, key: str, kind=None) -> None:
+    """A varied or fixed key must name a field of the protocol's kind (a typo should not fail every point)."""
     from ..units import _KEYS as UNIT_KEYS
 
     parts = key.split(".")
     sections = {"load": _schema._LOAD_KEYS, "output": _schema._OUTPUT_KEYS, "units": UNIT_KEYS}
-    if parts[0] not in _schema._TOP_KEYS:
-        raise InputError(f"{field}.{key}", f"not a protocol field; allowed: {', '.join(sorted(_schema._TOP_KEYS))}")
+    allowed = _schema.top_fields(kind)
+    if parts[0] not in allowed:
+        raise InputError(f"{field}.{key}", f"not a protocol field{f' of {kind}' if kind else ''}; allowed: {', '.join(sorted(allowed))}")
     if parts[0] in sections and len(parts) > 1 and parts[1] not in sections[parts[0]]:
         raise InputError(f"{field}.{key}", f"not a field of {parts[0]}; allowed: {', '.join(sorted(sections[parts[0]]))}")
 
