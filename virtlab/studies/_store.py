@@ -367,12 +367,17 @@ class StudyStore:
                 if name not in extra:
                     extra.append(name)
         head_columns = ["point", *(param_column(d) for d in dims), "status", "error"]
-        columns = head_columns + [c for c in base_columns if c not in head_columns]
+        # a load test's columns come in their fixed order; other kinds (experiments, cluster scans) have their own
+        loads = not any(r.keys() - set(head_columns) for r in records) or any(set(base_columns) & r.keys() for r in records)
+        columns = head_columns + ([c for c in base_columns if c not in head_columns] if loads else [])
         columns += [c for c in extra if c not in columns]
         frame = pd.DataFrame(records, columns=columns)
         for name in columns[len(head_columns):]:
             if name in _TEXT_COLUMNS:
                 continue
+            given = [v for v in frame[name] if v is not None and not (isinstance(v, float) and math.isnan(v))]
+            if any(isinstance(v, str) or not isinstance(v, (int, float)) for v in given):
+                continue  # a text value (e.g. which contact failed first): kept as it is
             values = [None if v is None else float(v) for v in frame[name]]
             frame[name] = pd.array(values, dtype="Float64")  # missing stays missing (empty in CSV), never NaN
         return frame
