@@ -47,6 +47,19 @@ def test_doublet_built_as_a_cluster_matches_the_shooting_reference(omega, v):
     assert st.index == 0
 
 
+def test_the_resolution_table_converges_spectrally_to_the_shooting_reference():
+    """A cluster report's resolution table, on the doublet: the changes fall geometrically with the nodes per
+    piece and the finest energy is the shooting reference's (an independent method)."""
+    from virtlab.clusters import resolution_table
+
+    table = resolution_table(cell_chain(2), 4.0, 0.95, 17)
+    assert list(table["nodes_per_piece"]) == [11, 13, 15, 17, 21, 25]
+    assert (table["index"] == 0).all()
+    assert table["energy"].iloc[-1] == pytest.approx(ref.doublet(4.0, 0.95).energy, abs=1e-9)
+    err = np.abs(table["energy"].to_numpy()[:-1] - ref.doublet(4.0, 0.95).energy)
+    assert err[0] > 1e-7 and np.all(err[1:] < 0.5 * err[:-1] + 1e-11), err
+
+
 @pytest.mark.parametrize("omega,v", [(4.0, 0.9), (6.0, 0.85)])
 def test_three_cell_chain_with_curved_contacts_matches_the_shooting_reference(omega, v):
     st = _at_volume(cell_chain(3), omega, v, 25)

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..discrete import Arrangement, State, cell_chain, cluster_start, from_centres, hexagonal_stack, square_stack
+from ..discrete import Arrangement, State, cell_chain, cluster_start, follow, from_centres, hexagonal_stack, square_stack, symmetry_of
 from ..errors import SolverError
 from ..protocols import ClusterStudy
 from ._scan import Scan, chain_shape, describe, other_minima, scan
@@ -76,6 +76,42 @@ def _energy_minimum(rows: pd.DataFrame) -> float | None:
     return None
 
 
+RESOLUTION_OFFSETS = (-6, -4, -2, 0, 4, 8)  # nodes per piece relative to the study's, for the resolution table
+
+
+def _started_at(arr: Arrangement, omega: float, order: int, volume: float) -> State:
+    """The cluster at ``volume``: the direct start, or (where Newton from the cut circles fails, e.g. a long chain at
+    large omega) the default start continued in v on its contact graph."""
+    try:
+        return cluster_start(arr, omega, order, volume=volume)
+    except SolverError:
+        path = follow(cluster_start(arr, omega, order), "volume", [volume], topology="fixed")
+        if not path.stop.success:
+            raise SolverError(f"not reached at this resolution: {path.stop.message}") from None
+        return path.targets[-1].state
+
+
+def resolution_table(arr: Arrangement, omega: float, volume: float, nodes: int) -> pd.DataFrame:
+    """The same state at several resolutions: the cluster started directly at ``volume`` (one fixed-area Newton
+    from the cut circles, so each resolution finds the state of the start's symmetry; :func:`_started_at`), its energy, index and
+    symmetry, and the change from the finest.  Spectral convergence shows as changes falling geometrically."""
+    rows = []
+    for n in sorted({max(5, nodes + k) for k in RESOLUTION_OFFSETS}):
+        t = time.perf_counter()
+        try:
+            st = _started_at(arr, omega, n - 1, volume)
+        except SolverError as err:
+            rows.append({"nodes_per_piece": n, "energy": math.nan, "index": None, "symmetry": "", "seconds": time.perf_counter() - t,
+                         "note": str(err)[:120]})
+            continue
+        rows.append({"nodes_per_piece": n, "energy": st.energy, "index": st.index, "symmetry": symmetry_of(st).name,
+                     "seconds": time.perf_counter() - t, "note": ""})
+    table = pd.DataFrame(rows)
+    finest = table["energy"].dropna()
+    table["change_from_finest"] = (table["energy"] - finest.iloc[-1]).abs() if len(finest) else math.nan
+    return table
+
+
 def run_cluster_study(study: ClusterStudy) -> ClusterResult:
     started = time.perf_counter()
     arr = arrangement_of(study.cluster)
@@ -119,6 +155,7 @@ def run_cluster_study(study: ClusterStudy) -> ClusterResult:
                                                                 "symmetry_back", "graph_out", "graph_back"])
     if study.equilibria:
         tables["equilibria"] = pd.DataFrame(eq_rows)
+    tables["resolution"] = resolution_table(arr, study.omega[0], max(study.reduced_volume), study.nodes_per_piece)
     values: dict[str, Any] = {"cells": arr.cells, "contacts_at_start": len(arr.contacts)}
     states = tables["states"]
     if len(states):

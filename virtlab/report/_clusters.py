@@ -184,6 +184,13 @@ def write_cluster_report(result, tmp: Path, provenance: list[str]) -> None:
         e = result.tables["equilibria"]
         lines += ["## Other stable states", "", "Kicks along the softest modes and descents that keep the cells apart; duplicates removed.", "",
                   markdown_table(e[["omega", "reduced_volume", "source", "energy", "above_followed", "symmetry", "contacts"]], 8), ""]
+    if "resolution" in result.tables and len(result.tables["resolution"]):
+        r = result.tables["resolution"]
+        lines += ["## Resolution", "",
+                  f"The cluster at ω = {study.omega[0]:g}, v = {max(study.reduced_volume):g}, started directly at that v at each "
+                  "resolution (the state of the start's symmetry; its index is given): the energy and its change from the finest. "
+                  "Changes falling geometrically with the nodes per piece are spectral convergence.", "",
+                  markdown_table(r[["nodes_per_piece", "energy", "change_from_finest", "index", "symmetry", "seconds"]], 12), ""]
     if figures:
         lines += ["## Figures", ""] + [f"### {t}\n\n![{t}]({f})\n" for t, f in figures.items()]
     lines += ["## Files", ""] + [f"- `{name}.csv`" for name in result.tables] + ["- `protocol.yaml`: the study as run", ""]
