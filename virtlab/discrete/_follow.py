@@ -282,7 +282,8 @@ def _settle(state: State, newton_first: bool, max_changes: int = 12, released_pa
         if newton_first or not state.evaluation.system.dense:
             try:
                 s = state.problem.solve(state.z, state.parameters, max_iter=20)
-                pulls = not newton_first and len(point_forces(s)) and point_forces(s).min() < 0
+                forces = point_forces(s)
+                pulls = not newton_first and len(forces) and forces.min() < 0  # a descent would release it: let it decide
                 if s.index == 0 and least_gap(s) >= -1e-9 and not pulls:
                     candidate = s
             except SolverError:
