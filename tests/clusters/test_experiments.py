@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from tests.references import cluster_reference as ref
@@ -116,3 +117,23 @@ def test_a_free_cell_starts_to_adhere_to_a_wall_at_omega_w_one_half():
     roots = np.roots(np.polyfit(ws, widths, 2))
     onset = min(roots.real, key=lambda r: abs(r - 0.5))
     assert onset == pytest.approx(0.5, abs=2e-3)
+
+
+def test_the_barrier_before_a_pulled_chain_snaps_vanishes_as_the_three_halves_power():
+    """A 3-cell chain pulled on its stable path ends at a fold and snaps.  The barrier to leaving (the saddle
+    branch past the fold minus the stable one) must be positive and vanish as (d_fold - d)^(3/2): the normal form
+    of a fold, derived by hand (E = E_f + F_f (d - d_f) -+ (2/3) c |d_f - d|^(3/2) + ...), not from the code."""
+    from virtlab.discrete import cell_chain, cluster_start, fold_barrier, follow, pulled_apart
+
+    st = follow(cluster_start(cell_chain(3), 4.0, 12), "volume", [0.9], topology="fixed").targets[-1].state
+    held = pulled_apart(st)
+    d0 = held.parameters.separation
+    path = follow(held, "separation", [d0 + 0.1, d0 + 4.0], topology="free")
+    fold = next(tr for tr in path.transitions if tr.kind == "fold")
+    near = [bp for bp in path.points if bp.index == 0 and fold.parameter - 0.02 < bp.parameter < fold.parameter - 1e-3][-1]
+    barrier = fold_barrier(near.state, "separation", step=0.0005)
+    assert barrier.fold == pytest.approx(fold.parameter, abs=1e-7)  # the same fold, located twice
+    assert len(barrier.values) >= 4 and np.all(barrier.height > 0)
+    gap = barrier.fold - barrier.values
+    slope = np.polyfit(np.log(gap), np.log(barrier.height), 1)[0]
+    assert slope == pytest.approx(1.5, abs=0.02), (gap, barrier.height)

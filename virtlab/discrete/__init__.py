@@ -19,6 +19,7 @@ continuation, ContinuationOptions, Branch, BranchPoint, Event, Stop, StopReason 
 critical_modes, switch_branch : branch switching at a located bifurcation
 descend : to the stable state an unstable one decays into
 follow, Path, Transition : what a real sample does along a load (stable branch, switches, jumps)
+fold_barrier, Barrier : the energy barrier between a stable state and the fold where its branch ends (the saddle past it)
 
 Finite clusters and changing contacts
 -------------------------------------
@@ -55,7 +56,7 @@ from ._continuation import (
 )
 from ._arrangements import Arrangement, cell_chain, cluster_start, from_centres, hexagonal_stack, square_stack
 from ._descent import Touching, VanishingPiece, descend
-from ._follow import Path, Transition, follow, stabilised
+from ._follow import Barrier, Path, Transition, fold_barrier, follow, stabilised
 from ._geometry import (
     centroid,
     centroids,
@@ -94,7 +95,7 @@ __all__ = [
     "Geometry", "Layout", "PARAMETER_NAMES", "ParameterName", "Parameters", "Path", "Piece", "Problem", "Spectrum", "State",
     "Stop", "StopReason", "System", "Transition", "Traversal", "centroid", "centroids", "choose_resolution",
     "constrained_spectrum", "contact_straightness", "contact_tilts", "continuation", "critical_modes", "descend",
-    "distance_to_polyline", "doublet", "energy_along", "feasibility_limit", "follow", "force_free_between", "glue", "initial_multipliers", "stabilised",
+    "distance_to_polyline", "doublet", "energy_along", "feasibility_limit", "follow", "force_free_between", "glue", "initial_multipliers", "stabilised", "Barrier", "fold_barrier",
     "lattice_geometry", "lattice_start", "lattice_vectors", "neighbour_gap", "newton", "outline", "overlap_depth", "periodic_lattice",
     "project_onto_constraints", "Spectral", "spectral", "metric", "augmented_index",
     "switch_branch", "symmetric_cell_stability", "with_area", "winding_numbers",

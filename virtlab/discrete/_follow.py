@@ -546,3 +546,63 @@ def _stabilise(near: State, modes: list[np.ndarray], parameter: ParameterName, v
     best = min(s.energy for s in pool)
     chosen = next(s for s in pool if s.energy <= best + 1e-12 * scale)
     return (chosen, reference) if with_reference else chosen
+
+
+@dataclass(frozen=True, eq=False)
+class Barrier:
+    """The energy a stable state needs to leave its branch before the fold where the branch ends.
+
+    Past the fold the branch turns back as a saddle (index 1); at each load of the stable branch near the fold,
+    ``height = saddle - stable`` is the barrier a perturbation must supply.  It vanishes at the fold as
+    ``(p_fold - p)^(3/2)`` (the fold's normal form).
+    """
+
+    parameter: ParameterName
+    fold: float
+    values: np.ndarray  # loads on the stable branch, where the saddle branch is known
+    stable: np.ndarray  # the stable branch's energies there
+    saddle: np.ndarray  # the saddle branch's energies at the same loads
+
+    @property
+    def height(self) -> np.ndarray:
+        return self.saddle - self.stable
+
+
+def fold_barrier(state: State, parameter: ParameterName, *, direction: float = 1.0, reach: float = 0.05, step: float = 0.002) -> Barrier:
+    """The barrier between the stable ``state`` and the fold ahead of it in ``parameter`` (``direction``).
+
+    One continuation, contacts fixed, from ``state`` through the fold and back a distance ``reach`` on the
+    saddle branch.  Both branches are smooth in ``s = sqrt(|p_fold - p|)`` (their energies have a square-root
+    singularity in ``p``), so the saddle's energy is interpolated in ``s`` (cubic spline) at the stable
+    branch's points.  Raises SolverError when no fold is met within the branch.
+    """
+    from scipy.interpolate import CubicSpline
+
+    sense = 1.0 if direction > 0 else -1.0
+    p0 = state.parameters.value(parameter)
+    bounds = (p0 - reach, np.inf) if sense > 0 else (-np.inf, p0 + reach)
+    opts = ContinuationOptions(watch_contacts=False, max_points=600, step=step, max_step=5 * step, bounds=bounds)
+    br = continuation(state.problem, state, parameter, opts, direction=sense)
+    folds = br.of_kind("fold")
+    if not folds or state.index != 0:
+        raise SolverError(f"no fold ahead of this stable state in {parameter} (branch ended: {br.stop.message})", state=br.last.state)
+    pf = folds[0].parameter
+    turn = next(i for i, bp in enumerate(br.points) if bp.dp_ds * sense < 0)
+    ahead = [bp for bp in br.points[:turn] if bp.index == 0]
+    back = []
+    for bp in br.points[turn:]:
+        if bp.index != 1:
+            break
+        back.append(bp)
+    if len(back) < 4 or not ahead:
+        raise SolverError(f"the saddle branch past the fold at {parameter} = {pf:.10g} is too short to interpolate", state=br.last.state)
+    s_back = np.sqrt(np.abs(pf - np.array([bp.parameter for bp in back])))
+    e_back = np.array([bp.state.energy for bp in back])
+    order = np.argsort(s_back)
+    s_back, e_back = s_back[order], e_back[order]
+    keep = np.concatenate([[True], np.diff(s_back) > 1e-12])
+    spline = CubicSpline(s_back[keep], e_back[keep])
+    p_ahead = np.array([bp.parameter for bp in ahead])
+    s_ahead = np.sqrt(np.abs(pf - p_ahead))
+    inside = (s_ahead >= s_back[0]) & (s_ahead <= s_back[-1])
+    return Barrier(parameter, pf, p_ahead[inside], np.array([bp.state.energy for bp in ahead])[inside], spline(s_ahead[inside]))
