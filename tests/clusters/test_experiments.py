@@ -77,6 +77,10 @@ def test_a_pulled_chain_fails_at_an_end_contact_and_comes_apart():
     assert result.values["first_failure"] in ("0-1", "1-2")
     states = result.tables["states"]
     assert (states["stable"]).all() and (states["contact_length"] > 0).all()
+    if result.values["first_failure_kind"] == "snap at a fold":  # the barrier before it has the fold's normal form
+        snap = result.tables["snap_barrier"]
+        ratio = snap["barrier"] / snap["to_fold"] ** 1.5
+        assert (snap["barrier"] > 0).all() and ratio.max() < 1.02 * ratio.min()
 
 
 def test_a_point_contact_carries_the_plate_force_computed_from_the_energy():

@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..discrete import (State, StopReason, body_label, cell_chain, cell_on_walls, cluster_start, extent, follow, free_cell, plates, pulled_apart, symmetry_of,
+from ..discrete import (State, StopReason, body_label, cell_chain, cell_on_walls, cluster_start, extent, fold_barrier, follow, free_cell, plates,
+                        pulled_apart, symmetry_of,
                         topology_of, with_walls)
 from ..errors import SolverError
 from ..protocols import ExperimentStudy
@@ -175,12 +176,18 @@ def _pull(study: ExperimentStudy) -> ExperimentResult:
     stops = [{"leg": "pull", "reason": path.stop.reason.name, "separation": path.stop.parameter, "extension": path.stop.parameter - d0,
               "message": path.stop.message}]
     values: dict[str, Any] = {"rest_separation": d0, "rest_energy": held.energy}
+    tables_extra: dict[str, pd.DataFrame] = {}
     det = [tr for tr in path.transitions if tr.kind == "contact_vanishes"]
     failed = [tr for tr in path.transitions if tr.cells is not None and (tr.kind == "contact_vanishes" or tr.action == "stopped")]
     if failed:
         values["first_failure"] = "-".join(body_label(c) for c in failed[0].cells)
         values["first_failure_extension"] = failed[0].parameter - d0
         values["first_failure_kind"] = "snap at a fold" if failed[0].kind == "fold" else "contact length reaches zero"
+        if failed[0].kind == "fold":
+            snap = _snap_barrier(path, failed[0].parameter, d0)
+            if snap is not None:
+                tables_extra["snap_barrier"] = snap
+                values["snap_barrier_coefficient"] = float(np.median(snap["barrier"] / snap["to_fold"] ** 1.5))
     if path.stop.reason == StopReason.SEPARATED:
         values["detachment_extension"] = path.stop.parameter - d0
         if det:
@@ -188,8 +195,21 @@ def _pull(study: ExperimentStudy) -> ExperimentResult:
     # the pull-off force: the largest force on the followed path (the targets and the located detachment)
     forces = list(table["force"]) + ([values["detachment_force"]] if "detachment_force" in values else [])
     values["pull_off_force"] = float(max(forces)) if forces else None
-    tables = {"states": table, "events": pd.DataFrame(events), "stops": pd.DataFrame(stops)}
+    tables = {"states": table, "events": pd.DataFrame(events), "stops": pd.DataFrame(stops), **tables_extra}
     return ExperimentResult(study, tables, values, tuple(frames))
+
+
+def _snap_barrier(path, fold: float, d0: float) -> pd.DataFrame | None:
+    """The barrier before the fold where the pulled sample snaps (:func:`virtlab.discrete.fold_barrier`), from the
+    last stable state of the path within 0.02 of the fold; None if there is none or the saddle branch is not found."""
+    near = [bp for bp in path.points if bp.index == 0 and fold - 0.02 < bp.parameter < fold - 1e-4]
+    if not near:
+        return None
+    try:
+        b = fold_barrier(near[-1].state, "separation", step=0.001)
+    except SolverError:
+        return None
+    return pd.DataFrame({"extension": b.values - d0, "to_fold": b.fold - b.values, "barrier": b.height})
 
 
 def run_experiment(study: ExperimentStudy) -> ExperimentResult:

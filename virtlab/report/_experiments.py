@@ -159,9 +159,15 @@ def experiment_findings(result) -> list[str]:
         if v.get("first_failure") and s.cluster is not None:
             out.append(f"- the first contact to fail is {v['first_failure']}, at d − d₀ = {number(v['first_failure_extension'], 8)} "
                        f"({v['first_failure_kind']}).")
-        if v.get("detachment_extension") is not None:
+        if v.get("detachment_extension") is not None and v.get("detachment_force") is not None:
             out.append(f"- the contact lets go at d − d₀ = {number(v['detachment_extension'], 8)} with F = {number(v.get('detachment_force'), 6)}"
                        " (located: the contact length reaches zero).")
+        elif v.get("detachment_extension") is not None:
+            out.append(f"- the sample snaps at a fold at d − d₀ = {number(v['detachment_extension'], 8)} (its stable branch ends there) and "
+                       "comes apart.")
+        if v.get("snap_barrier_coefficient") is not None:
+            out.append(f"- before the fold the barrier to snapping (the saddle branch past the fold minus the stable branch, "
+                       f"`snap_barrier.csv`) is {number(v['snap_barrier_coefficient'], 5)} (d_f − d)^(3/2), the fold's normal form.")
         if v.get("pull_off_force") is not None:
             out.append(f"- pull-off force (the largest force on the followed path, at its points and the detachment): "
                        f"{number(v['pull_off_force'], 6)}.")
