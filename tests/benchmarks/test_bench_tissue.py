@@ -1,6 +1,6 @@
-"""Tissue scale: hexagonal stacks of 7 to 271 cells (and square stacks to 100), cost against the number of cells.
+"""Tissue scale: hexagonal stacks of 7 to 271 cells, cost against the number of cells, and stacks between plates.
 
-Run on demand: ``python3 -m pytest tests/benchmarks/test_bench_tissue.py --benchmark-enable -s`` (about 10 min
+Run on demand: ``python3 -m pytest tests/benchmarks/test_bench_tissue.py --benchmark-enable -s`` (about 3 min
 here).  For each cluster: the direct start (one fixed-area Newton from the cut circles, ``cluster_start(volume=)``),
 one load step (Newton from the state at v = 0.985 to v = 0.984, the cost of a relaxation along a path) and the
 index (counted in full from the sparse augmented Hessian).  Reported: seconds, Newton iterations, KKT rows and
@@ -50,3 +50,31 @@ def test_hexagonal_stacks_to_271_cells_relax_in_about_linear_time(benchmark):
     print("exponents", fit)
     assert all(r["index"] == 0 and r["start_index"] == 0 for r in rows)
     assert fit["step_s"] < 2.0, fit  # sparse LU of a 2D mesh: n^1.5 at best (nested dissection); dense: 3
+
+
+def _compress(rings: int) -> dict:
+    """A hexagonal stack (direct start at v = 0.985) between adhesive plates (omega_w = 4) closing in from 0.2 %
+    outside it to 1 % strain: the cells touch the plates (located contact events) and zip on."""
+    from virtlab.discrete import StopReason, extent, follow, hexagonal_stack, plates, with_walls, cluster_start
+
+    arr = hexagonal_stack(rings)
+    st = cluster_start(arr, OMEGA, ORDER, volume=V0)
+    t = time.perf_counter()
+    (_, _, y0), (_, _, y1) = extent(st, (0.0, 1.0))
+    h0 = y1 - y0
+    walled = with_walls(st, plates(0.5 * (y0 + y1)), gap=1.002 * h0, wall_adhesion=OMEGA)
+    path = follow(walled, "gap", [0.995 * h0, 0.99 * h0], topology="free")
+    return {"cells": arr.cells, "seconds": time.perf_counter() - t, "reached": path.stop.reason == StopReason.REACHED,
+            "indices": [bp.state.index for bp in path.targets], "events": len(path.transitions)}
+
+
+@pytest.mark.benchmark(group="tissue-scale")
+def test_hexagonal_stacks_between_plates(benchmark):
+    """19 and 37 cells compressed to 1 % strain between adhesive plates; every target state stable.  (61 cells,
+    the same function with rings=4, took 143 s here: the plates' contact events are located one cell at a time.)"""
+    rows = [_compress(r) for r in (2, 3)]
+    benchmark.pedantic(lambda: None, rounds=1, iterations=1)
+    benchmark.extra_info.update({"rows": rows})
+    for r in rows:
+        print(r)
+    assert all(r["reached"] and r["indices"] == [0, 0] for r in rows)
