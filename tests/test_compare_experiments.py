@@ -219,9 +219,8 @@ def test_a_tabulated_doublet_is_predicted_by_its_located_detachment_and_largest_
     # parabola through the largest force of the run (extensions 0.1 r apart) and its neighbours; the reference's maximum
     # is a golden-section search on its own continuation.  The force curve is sharply curved there (F'' ~ -40), so the
     # largest point alone would be 0.5 % low; the vertex is asserted to 0.3 % of the reference's maximum
-    # reaches inside: the table model's prediction is checked alone, without a fit around it
-    from virtlab.studies._compare import _Observation
-    from virtlab.studies._compare_experiments import experiment_model
+    from virtlab.studies._compare import _Observation  # reaches inside: the table model's prediction alone, with no fit around it
+    from virtlab.studies._compare_experiments import experiment_model  # reaches inside: as above
 
     study = load_protocol_with_units(DOUBLET_FIT)
     path = REPO / "studies" / "doublet_separation_data.csv"

@@ -89,7 +89,7 @@ def test_a_failed_run_keeps_the_previous_report(tmp_path):
 
 
 def test_an_interrupted_write_keeps_the_previous_report(tmp_path, monkeypatch):
-    from virtlab.report import _figures
+    from virtlab.report import _figures  # reaches inside: a figure writer is replaced to interrupt the write midway
 
     out = tmp_path / "out"
     assert main(["run", str(BEAD), "--out", str(out), "--quiet", *small()]) == 0

@@ -20,7 +20,9 @@ import yaml
 from virtlab.cli import main
 from virtlab.errors import InputError
 from virtlab.studies import StudyStore, expand_values, load_study, run_study, write_study_report
-from virtlab.studies._sweep import run_point as _real_run_point  # reaches inside: the worker function is replaced to kill a worker mid-sweep
+from virtlab.studies import _sweep  # reaches inside: the worker function is replaced to kill a worker mid-sweep (no public hook)
+
+_real_run_point = _sweep.run_point
 
 REPO = Path(__file__).resolve().parents[1]
 CHAIN = str(REPO / "protocols" / "bead_tension.yaml")
@@ -234,8 +236,6 @@ def _run_point_killing_one_worker(point, store_curve=False):
 def test_a_killed_worker_process_loses_no_point(tmp_path, monkeypatch):
     import multiprocessing
 
-    from virtlab.studies import _sweep
-
     if multiprocessing.get_start_method() != "fork":
         pytest.skip("the replaced point runner reaches the workers only when they are forked")
     monkeypatch.setenv("VIRTLAB_TEST_KILL_MARKER", str(tmp_path / "killed"))
@@ -328,8 +328,6 @@ def _run_point_or_kill_the_worker(point, store_curve=False):
 def test_a_point_whose_dask_worker_dies_is_stored_as_failed_and_the_sweep_goes_on(tmp_path, monkeypatch):
     distributed = pytest.importorskip("dask.distributed")
     import dask
-
-    from virtlab.studies import _sweep
 
     monkeypatch.setattr(_sweep, "run_point", _run_point_or_kill_the_worker)
     study = load_study(_study(tmp_path, vary={"omega": [2, 3, 4, 5]}))

@@ -578,13 +578,15 @@ def fold_barrier(state: State, parameter: ParameterName, *, direction: float = 1
     """
     from scipy.interpolate import CubicSpline
 
+    if state.index != 0:
+        raise SolverError(f"fold_barrier starts from a stable state; this one has index {state.index}", state=state)
     sense = 1.0 if direction > 0 else -1.0
     p0 = state.parameters.value(parameter)
     bounds = (p0 - reach, np.inf) if sense > 0 else (-np.inf, p0 + reach)
     opts = ContinuationOptions(watch_contacts=False, max_points=600, step=step, max_step=5 * step, bounds=bounds)
     br = continuation(state.problem, state, parameter, opts, direction=sense)
     folds = br.of_kind("fold")
-    if not folds or state.index != 0:
+    if not folds:
         raise SolverError(f"no fold ahead of this stable state in {parameter} (branch ended: {br.stop.message})", state=br.last.state)
     pf = folds[0].parameter
     turn = next(i for i, bp in enumerate(br.points) if bp.dp_ds * sense < 0)

@@ -188,6 +188,17 @@ def lu_solver(matrix):
     return lambda rhs: sla.lu_solve(factor, rhs, check_finite=False)
 
 
+def gram_solve(jacobian, rhs: np.ndarray) -> np.ndarray | None:
+    """``(J J^T)^-1 rhs`` by a sparse factorisation, for a sparse ``J`` of full row rank (a large cluster's constraints);
+    None for a dense ``J`` or a singular ``J J^T`` (the caller's dense least squares then decides)."""
+    if not sp.issparse(jacobian):
+        return None
+    try:
+        return spla.splu(sp.csc_matrix(jacobian @ jacobian.T)).solve(rhs)
+    except RuntimeError:  # rank deficient
+        return None
+
+
 def rank_margin(jacobian) -> float:
     """Smallest over largest singular value of the row-normalised constraint Jacobian (0: degenerate rows).
 

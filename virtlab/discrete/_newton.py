@@ -10,11 +10,9 @@ are capped at one radian.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
-from ._linalg import factorize
+from ._linalg import factorize, gram_solve
 from ._problem import Parameters, Problem, State
 from ._threads import one_thread
 
@@ -25,11 +23,9 @@ def initial_multipliers(problem: Problem, x: np.ndarray, params: Parameters) -> 
     ev = problem.evaluate(z, params)
     jac = ev.constraint_jacobian
     grad = ev.residual[: problem.n_x + problem.n_q]
-    if sp.issparse(jac):  # normal equations J J^T lam = -J grad (J has full row rank)
-        try:
-            return spla.splu(sp.csc_matrix(jac @ jac.T)).solve(-(jac @ grad))
-        except RuntimeError:
-            pass  # rank deficient: the dense least-squares solution below
+    lam = gram_solve(jac, -(jac @ grad))  # normal equations J J^T lam = -J grad, for a large sparse J
+    if lam is not None:
+        return lam
     jac = jac.toarray() if hasattr(jac, "toarray") else jac
     lam, *_ = np.linalg.lstsq(jac.T, -grad, rcond=None)
     return lam

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
+from ._linalg import gram_solve
 from ._threads import one_thread
 
 
@@ -80,12 +80,10 @@ def constrained_spectrum(state, count: int | None = 6) -> Spectrum:
 def least_norm_step(jac, rhs: np.ndarray) -> np.ndarray:
     """The least-norm ``dx`` with ``J dx = rhs``: ``J^T (J J^T)^-1 rhs`` by a sparse factorisation for a sparse
     ``J`` of full row rank (a large cluster), else (or if ``J J^T`` is singular) dense least squares."""
-    if sp.issparse(jac):
-        try:
-            return jac.T @ spla.splu(sp.csc_matrix(jac @ jac.T)).solve(rhs)
-        except RuntimeError:  # rank deficient
-            jac = jac.toarray()
-    dx, *_ = np.linalg.lstsq(np.asarray(jac), rhs, rcond=None)
+    y = gram_solve(jac, rhs)
+    if y is not None:
+        return jac.T @ y
+    dx, *_ = np.linalg.lstsq(jac.toarray() if sp.issparse(jac) else np.asarray(jac), rhs, rcond=None)
     return dx
 
 

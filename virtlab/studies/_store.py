@@ -368,7 +368,8 @@ class StudyStore:
                     extra.append(name)
         head_columns = ["point", *(param_column(d) for d in dims), "status", "error"]
         # a load test's columns come in their fixed order; other kinds (experiments, cluster scans) have their own
-        loads = not any(r.keys() - set(head_columns) for r in records) or any(set(base_columns) & r.keys() for r in records)
+        named, base = set(head_columns), set(base_columns)
+        loads = not any(r.keys() - named for r in records) or any(base & r.keys() for r in records)
         columns = head_columns + ([c for c in base_columns if c not in head_columns] if loads else [])
         columns += [c for c in extra if c not in columns]
         frame = pd.DataFrame(records, columns=columns)
