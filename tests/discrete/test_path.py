@@ -29,6 +29,7 @@ from virtlab.discrete import (
     descend,
     metric,
     minimum_energy_path,
+    quotient_gram,
 )
 from virtlab.errors import InputError, SolverError
 from virtlab.scene import Scene
@@ -80,10 +81,9 @@ def test_the_barrier_vanishes_as_the_pitchfork_normal_form_says(pitchfork):
     for eps in distances:
         straight, a, b = _mirror_minima(pitchfork - eps)
         path = minimum_energy_path(a, b)
-        w = metric(straight)
-        n = len(w)
-        d = a.z[:n] - straight.z[:n]
-        normal_form = abs(straight.spectrum(1).lowest) * float(d @ (w * d)) / 4.0
+        n = len(metric(straight))
+        d = a.z[:n] - straight.z[:n]  # its length modulo rigid motions, the metric of the eigenvalue
+        normal_form = abs(straight.spectrum(1).lowest) * float(quotient_gram(straight, d[:, None])[0, 0]) / 4.0
         ratios.append(path.barrier / normal_form)
         barriers.append(path.barrier)
     errors = np.abs(np.array(ratios) - 1.0)

@@ -2,17 +2,21 @@
 
 Two references that do not use the inertia: the full spectrum of the constrained Hessian (dense
 ``Z^T H Z u = mu Z^T G Z u``, every eigenvalue) and the energy itself along each mode, restored onto the
-constraints: ``E(x(eps)) - E(x) = (eps^2/2) mu u.G.u + O(eps^3)`` on the constraint manifold.
+constraints: ``E(x(eps)) - E(x) = (eps^2/2) mu |u|^2 + O(eps^3)`` on the constraint manifold, ``|u|`` the
+norm modulo rigid motions.  The eigenvalues do not depend on the gauge: they are checked against the
+problem with no gauge rows at all (SciPy's null space of the other rows, the rigid motions' zero
+eigenvalues dropped).
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg as sla
 
 from virtlab import analytic
 from virtlab.discrete import ContinuationOptions, continuation, energy_along, lattice_start, with_area
-from virtlab.discrete import metric
+from virtlab.discrete import cell_chain, cluster_start, follow, hexagonal_stack, metric, quotient_gram, rigid_modes, square_stack
 
 
 def _symmetric_chain_saddle(order: int = 12):
@@ -42,6 +46,45 @@ def test_index_from_the_kkt_inertia_counts_every_negative_eigenvalue(name):
     assert np.allclose(few.eigenvalues, full.eigenvalues[:2])
 
 
+def _clusters():
+    chain = follow(cluster_start(cell_chain(3), 4.0, 10), "volume", [0.9], topology="free")
+    return {"7-cell stack": cluster_start(hexagonal_stack(1), 4.0, 10), "3x3 stack at v = 0.95 (a saddle)":
+            cluster_start(square_stack(3), 4.0, 10, volume=0.95), "3-cell chain": chain.targets[-1].state}
+
+
+CLUSTERS = _clusters()
+
+
+@pytest.mark.parametrize("name", ["square compressed", "chain saddle", "7-cell stack", "3x3 stack at v = 0.95 (a saddle)",
+                                  "3-cell chain"])
+def test_the_spectrum_is_the_gauge_free_one(name):
+    """The constrained eigenvalues against the same problem without gauge rows: every eigenvalue of
+    ``Z^T H Z u = mu Z^T G Z u`` on the full null space of the other constraints (SciPy's ``null_space``), where the
+    rigid motions give one zero each.  The gauge rows are the rows of the Jacobian with a single entry (a pinned
+    coordinate); the other kinds of row all have two or more."""
+    st = STATES[name] if name in STATES else CLUSTERS[name]
+    n = len(metric(st))
+    jac = st.evaluation.constraint_jacobian
+    jac = (jac.toarray() if hasattr(jac, "toarray") else np.asarray(jac))[:, :n]
+    hess = st.evaluation.hessian
+    hess = (hess.toarray() if hasattr(hess, "toarray") else np.asarray(hess))[:n, :n]
+    pinned = np.count_nonzero(jac, axis=1) == 1
+    k = len(st.problem.cluster.gauge)
+    assert np.sum(pinned) == k
+    rigid = rigid_modes(st)
+    assert np.max(np.abs(jac[~pinned] @ rigid)) < 1e-12  # rigid motions keep every other constraint
+    assert np.linalg.matrix_rank(jac[pinned] @ rigid) == k  # and the gauge rows pin each of them
+    t = sla.null_space(jac[~pinned])
+    g = metric(st)
+    mu = sla.eigh(t.T @ hess @ t, t.T @ (g[:, None] * t), eigvals_only=True)
+    by_size = np.argsort(np.abs(mu))
+    assert np.all(np.abs(mu[by_size[:k]]) < 1e-9)  # the rigid motions
+    free = np.sort(mu[by_size[k:]])
+    spec = st.spectrum(None)
+    assert np.allclose(spec.eigenvalues, free, rtol=1e-9, atol=1e-9)
+    assert st.index == int(np.sum(free < 0))
+
+
 def test_a_compressed_symmetric_square_cell_has_several_unstable_directions():
     assert STATES["square compressed"].index == 4 and STATES["chain saddle"].index == 3
 
@@ -50,9 +93,8 @@ def test_a_compressed_symmetric_square_cell_has_several_unstable_directions():
 def test_energy_along_each_constrained_eigenvector_follows_its_eigenvalue(name):
     st = STATES[name]
     spec = st.spectrum(5)
-    g = metric(st)
     for mu, mode in zip(spec.eigenvalues, spec.modes.T):
-        predicted_curvature = mu * float(mode @ (g * mode))
+        predicted_curvature = mu * float(quotient_gram(st, mode[:, None])[0, 0])
         for eps in (1e-3, 5e-4):
             change = energy_along(st, mode, eps)
             assert np.sign(change) == np.sign(mu), (mu, change)

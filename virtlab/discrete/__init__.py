@@ -13,6 +13,7 @@ Engine
 ------
 newton, initial_multipliers : stationary states (minima and saddles)
 constrained_spectrum, Spectrum, energy_along, project_onto_constraints, metric : stability (the index, counted in full)
+rigid_modes, quotient_gram : the rigid motions the gauge pins, and the metric modulo them (the spectrum's)
 augmented_index : the index of a KKT matrix too large for a dense factorisation (from ``H + rho J^T J``)
 spectral, Spectral : the nodes, quadrature and differentiation of one spectral piece
 continuation, ContinuationOptions, Branch, BranchPoint, Event, Stop, StopReason : one pseudo-arclength engine
@@ -80,7 +81,7 @@ from ._newton import initial_multipliers, newton
 from ._problem import PARAMETER_NAMES, Cells, Geometry, ParameterName, Parameters, Problem, State
 from ._solver import DiscreteSolver, choose_resolution, feasibility_limit, force_free_between, symmetric_cell_stability
 from ._spectral import Spectral, spectral
-from ._stability import Spectrum, constrained_spectrum, energy_along, metric, project_onto_constraints
+from ._stability import Spectrum, constrained_spectrum, energy_along, metric, project_onto_constraints, quotient_gram, rigid_modes
 from ._symmetry import Symmetry, symmetry_of
 from ._system import Evaluation, Layout, System
 from ._topology import (Anchor, Approach, ComeApart, Kiss, Pin, body_label, point_forces, release, touch, Contact, PullSpec, Topology, WallContact, attach, closest_approaches, detach, least_gap,
@@ -101,6 +102,6 @@ __all__ = [
     "constrained_spectrum", "contact_straightness", "contact_tilts", "continuation", "critical_modes", "descend",
     "distance_to_polyline", "doublet", "energy_along", "feasibility_limit", "follow", "force_free_between", "glue", "initial_multipliers", "stabilised", "Barrier", "fold_barrier", "EnergyPath", "IntermediateMinimum", "minimum_energy_path", "zip_point",
     "lattice_geometry", "lattice_start", "lattice_vectors", "neighbour_gap", "newton", "outline", "overlap_depth", "periodic_lattice",
-    "project_onto_constraints", "Spectral", "spectral", "metric", "augmented_index",
+    "project_onto_constraints", "Spectral", "spectral", "metric", "quotient_gram", "rigid_modes", "augmented_index",
     "switch_branch", "symmetric_cell_stability", "with_area", "winding_numbers",
 ]

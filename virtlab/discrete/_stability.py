@@ -7,6 +7,13 @@ angles, so the eigenvalues converge with N instead of scaling like 1/N; 1 on len
 lattice parameters).  The gauge rows of ``J`` pin the translations (and, for a finite cluster, the
 rotation); the tangent-angle unknowns have no sliding modes.
 
+The metric is taken on the quotient by the rigid motions ``R`` (:func:`rigid_modes`), not on the gauge's
+slice of them: ``Z^T G Z - Z^T G R (R^T G R)^-1 R^T G Z``, the G-norm of the shortest vector in ``Z u + span R``.
+The energy is invariant along ``R``, so ``Z^T H Z`` is already a form on the quotient; with the quotient
+metric the eigenvalues are those of the problem without gauge rows on the G-orthogonal complement of ``R``,
+and do not depend on which junction and angle the gauge pins (a state and its mirror image, numbered
+differently, have the same spectrum).  With ``G`` itself they would.
+
 The *index* (number of negative ``mu``) is always counted in full from the inertia of the KKT matrix
 (:mod:`._linalg`), so a request for a few eigenvalues never caps it.  A perturbation ``x + eps Z u``
 projected back onto ``g = 0`` changes the energy by ``eps^2/2 u^T Z^T H Z u + O(eps^3)``
@@ -31,7 +38,7 @@ class Spectrum:
     """The lowest eigenvalues (ascending) of the constrained Hessian, their modes, and the full index."""
 
     eigenvalues: np.ndarray
-    modes: np.ndarray  # (unknowns in x and free parameters, k): column j is Z u_j, G-normalised
+    modes: np.ndarray  # (unknowns in x and free parameters, k): column j is Z u_j, of unit norm modulo rigid motions
     index: int  # negative eigenvalues, counted in full
 
     @property
@@ -50,6 +57,25 @@ class Spectrum:
 def metric(state) -> np.ndarray:
     pr = state.problem
     return np.concatenate([pr.system.metric(state.x), np.ones(pr.n_q)])
+
+
+def rigid_modes(state) -> np.ndarray:
+    """``(n, k)`` over ``x`` and the free parameters: the rigid motions the gauge rows pin (translations, and for a
+    finite cluster the rotation about junction 0), in the order of ``cluster.gauge``."""
+    pr = state.problem
+    r = pr.system.rigid_modes(state.x)
+    return np.vstack([r, np.zeros((pr.n_q, r.shape[1]))])
+
+
+def quotient_gram(state, basis: np.ndarray) -> np.ndarray:
+    """The metric on ``basis`` modulo the rigid motions: ``B^T G B - B^T G R (R^T G R)^-1 R^T G B``."""
+    g = metric(state)
+    gram = basis.T @ (g[:, None] * basis)
+    r = rigid_modes(state)
+    if r.shape[1]:
+        gb = r.T @ (g[:, None] * basis)
+        gram = gram - gb.T @ np.linalg.solve(r.T @ (g[:, None] * r), gb)
+    return 0.5 * (gram + gram.T)
 
 
 def null_space(jacobian: np.ndarray) -> np.ndarray:
@@ -71,9 +97,8 @@ def constrained_spectrum(state, count: int | None = 6) -> Spectrum:
     hess = ev.hessian
     z = null_space(jac)
     reduced = z.T @ hess @ z
-    gram = z.T @ (metric(state)[:, None] * z)
     k = z.shape[1] if count is None else min(count, z.shape[1])
-    mu, u = sla.eigh(0.5 * (reduced + reduced.T), 0.5 * (gram + gram.T), subset_by_index=[0, k - 1])
+    mu, u = sla.eigh(0.5 * (reduced + reduced.T), quotient_gram(state, z), subset_by_index=[0, k - 1])
     return Spectrum(mu, z @ u, state.index)
 
 

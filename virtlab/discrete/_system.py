@@ -572,6 +572,27 @@ class System:
         out[self.TH] = x[self.EL][:, None] * self.spec.weights[None, :]
         return out
 
+    def rigid_modes(self, x: np.ndarray) -> np.ndarray:
+        """``(n, k)``: the infinitesimal rigid motions the gauge rows remove, one column per entry of
+        ``cluster.gauge`` in its order.  A translation moves every junction by a unit vector; the rotation (about
+        junction 0) turns every tangent angle by 1 and every junction ``X_j`` by ``(-(y_j - y_0), x_j - x_0)``.
+        Lengths, and the lattice (a lattice has no rotation mode), do not change.  The energy and every constraint
+        but the gauge rows are invariant along them."""
+        lay = self.layout
+        base = len(self.cluster.pieces) * lay.block
+        jx = base + 2 * np.arange(self.cluster.junctions)
+        out = np.zeros((self.n, len(self.cluster.gauge)))
+        for k, g in enumerate(self.cluster.gauge):
+            if g == "x":
+                out[jx, k] = 1.0
+            elif g == "y":
+                out[jx + 1, k] = 1.0
+            else:
+                out[np.ravel(self.TH), k] = 1.0
+                out[jx, k] = -(x[jx + 1] - x[jx[0] + 1])
+                out[jx + 1, k] = x[jx] - x[jx[0]]
+        return out
+
     # -- geometry --------------------------------------------------------------------------------------
     def point(self, x: np.ndarray, p: int, shift, lattice) -> np.ndarray:
         piece = self.cluster.pieces[p]
