@@ -483,6 +483,7 @@ class DiscreteSolver:
         regular = spacings[:-1] if reaches else spacings
         states, transitions = self._along(sc, regular)
         rows = [_row(s, self.stability) for s in states]
+        last_r = r_fail
         if reaches:
             # on from the last load to pull-off along the same path: the transitions in between, and the failure
             # state of this loading history (not of another path)
@@ -499,7 +500,7 @@ class DiscreteSolver:
         events = tuple(_event(t, cells) for t in transitions)
         if reaches:
             last_index = rows[-2]["index"] if len(rows) > 1 else sc.reference.index
-            events += (LoadEvent("contact_vanishes", "stopped", r_fail, rows[-1]["energy"], None, last_index, -1, 0,
+            events += (LoadEvent("contact_vanishes", "stopped", last_r, rows[-1]["energy"], None, last_index, -1, 0,
                                  "a contact's length reaches zero: the cells separate (pull-off)"),)
         picked = []
         by_row = {i: s for i, s in enumerate(states)}
