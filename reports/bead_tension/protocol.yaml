@@ -29,5 +29,4 @@ output:
   figures: true
   formats:
   - png
-  - pdf
   shapes: 4
