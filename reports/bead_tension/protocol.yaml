@@ -29,4 +29,5 @@ output:
   figures: true
   formats:
   - png
+  - pdf
   shapes: 4

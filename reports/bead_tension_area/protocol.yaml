@@ -26,4 +26,5 @@ output:
   figures: true
   formats:
   - png
+  - pdf
   shapes: 4

@@ -20,4 +20,3 @@ output:
   report: true
   formats:
   - png
-  - pdf

@@ -22,4 +22,3 @@ output:
   report: true
   formats:
   - png
-  - pdf
