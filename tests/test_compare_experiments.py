@@ -120,6 +120,26 @@ def test_doublet_fit_recovers_omega_and_rigidity_within_twice_their_uncertainty(
     assert "extension" in comparison and (comparison["unit"] == "N").all()
 
 
+def test_a_pulled_two_cell_chain_is_the_doublet_and_its_fit_recovers_the_truth(tmp_path):
+    """``cluster_pull`` of a chain of two cells is the doublet separation: fitted to the same SYNTHETIC doublet data (the
+    shooting reference), it recovers omega and the rigidity within twice their uncertainty."""
+    import yaml
+
+    spec = {**_yaml(DOUBLET_FIT), "protocol": "cluster_pull", "cluster": {"shape": "chain", "cells": 2}}
+    path = tmp_path / "pull.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    study = load_protocol_with_units(path)
+    assert study.kind == "cluster_pull"
+    fit = fit_measurements(study, read_measurements(DOUBLET_DATA, unit_system(study.units), vocabulary_of(study)))
+    params = fit.parameters.set_index("parameter")
+    truth = {"omega": synthetic.DOUBLET["omega"], "bending_rigidity": synthetic.DOUBLET["ratio"] * 2e-19}
+    for name, value in truth.items():
+        fitted, sigma = params.loc[name, "value"], params.loc[name, "uncertainty"]
+        assert 0 < sigma < 0.1 * abs(value)
+        assert abs(fitted - value) < 2 * sigma, (name, fitted, sigma, value)
+    assert fit.model.startswith("cluster_pull: the cells of a chain of 2")
+
+
 def test_plate_fit_recovers_the_rigidity_within_twice_its_uncertainty():
     study = load_protocol_with_units(PLATE_FIT)
     data = read_measurements(PLATE_DATA, unit_system(study.units), vocabulary_of(study))

@@ -1,6 +1,7 @@
-"""Tissue scale: hexagonal stacks of 7 to 271 cells, cost against the number of cells, and stacks between plates.
+"""Tissue scale: hexagonal stacks of 7 to 271 cells and square stacks of 9 to 400, cost against the number of cells,
+and stacks between plates.
 
-Run on demand: ``python3 -m pytest tests/benchmarks/test_bench_tissue.py --benchmark-enable -s`` (about 3 min
+Run on demand: ``python3 -m pytest tests/benchmarks/test_bench_tissue.py --benchmark-enable -s`` (about 6 min
 here).  For each cluster: the direct start (one fixed-area Newton from the cut circles, ``cluster_start(volume=)``),
 one load step (Newton from the state at v = 0.985 to v = 0.984, the cost of a relaxation along a path) and the
 index (counted in full from the sparse augmented Hessian).  Reported: seconds, Newton iterations, KKT rows and
@@ -50,6 +51,25 @@ def test_hexagonal_stacks_to_271_cells_relax_in_about_linear_time(benchmark):
     print("exponents", fit)
     assert all(r["index"] == 0 and r["start_index"] == 0 for r in rows)
     assert fit["step_s"] < 2.0, fit  # sparse LU of a 2D mesh: n^1.5 at best (nested dissection); dense: 3
+
+
+@pytest.mark.benchmark(group="tissue-scale")
+def test_square_stacks_to_400_cells(benchmark):
+    """k x k square stacks, k = 3 ... 20, the same measurements.  Started at v = 0.985: nearer v = 1 the cut circles
+    are close to the equilibrium (at v = 0.95 Newton from them fails from 14 x 14 cells on, stalling at a residual
+    of 5e-2; the 10 x 10 stack is the largest that starts there)."""
+    from virtlab.discrete import square_stack
+
+    rows = [_measure(square_stack(k)) for k in (3, 5, 10, 14, 20)]
+    benchmark.pedantic(lambda: None, rounds=1, iterations=1)
+    cells = np.array([r["cells"] for r in rows], float)
+    fit = {k: float(np.polyfit(np.log(cells[1:]), np.log([r[k] for r in rows[1:]]), 1)[0]) for k in ("start_s", "step_s", "index_s")}
+    benchmark.extra_info.update({"rows": rows, "exponents": fit})
+    for r in rows:
+        print(r)
+    print("exponents", fit)
+    assert all(r["index"] == 0 and r["start_index"] == 0 for r in rows)
+    assert fit["step_s"] < 2.0, fit
 
 
 def _compress(rings: int) -> dict:

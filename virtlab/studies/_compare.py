@@ -28,9 +28,9 @@ or, for tabulated properties::
     sample,youngs_modulus [Pa],youngs_modulus_error [Pa],failure_strain,failure_strain_error
 
 The virtual experiments (:mod:`virtlab.clusters`) are compared the same way, each with its own
-columns (:data:`VOCABULARIES`): ``doublet_separation`` force against ``extension`` (a length),
-or tabulated ``pull_off_force`` and ``detachment_extension`` per sample (omega and the rigidity
-fitted); ``plate_compression`` force against ``gap`` (a length; the rigidity fitted, the cell's
+columns (:data:`VOCABULARIES`): ``doublet_separation`` and ``cluster_pull`` force against ``extension``
+(a length), or tabulated ``pull_off_force`` and ``detachment_extension`` per sample (omega and the rigidity
+fitted; a pulled cluster comes apart where its first contact fails); ``plate_compression`` force against ``gap`` (a length; the rigidity fitted, the cell's
 reduced volume and the plates' omega_w as the protocol gives them).
 
 One fitter serves every model (:func:`_fit_sample`): the rigidity enters every force linearly,
@@ -102,6 +102,7 @@ class Vocabulary:
 VOCABULARIES = {
     "load": Vocabulary(CURVE_STRAINS, CURVE_RESPONSES, TABLE_QUANTITIES, ("failure",)),
     "doublet_separation": Vocabulary(("extension",), ("force",), ("pull_off_force", "detachment_extension")),
+    "cluster_pull": Vocabulary(("extension",), ("force",), ("pull_off_force", "detachment_extension")),
     "plate_compression": Vocabulary(("gap",), ("force",), ()),
 }
 """Columns of measured data by the protocol they are compared with (``load``: the load protocols)."""
@@ -756,7 +757,7 @@ def load_protocol_with_units(path: str | Path, overrides=()) -> Protocol | Exper
     """Read a protocol file whose omega may come from ``units.adhesion_energy`` (see :func:`virtlab.units.resolve_omega`).
 
     A load protocol gives a :class:`~virtlab.protocols.Protocol`, a virtual experiment (``plate_compression``,
-    ``doublet_separation``) an :class:`~virtlab.protocols.ExperimentStudy`; any other kind is refused.
+    ``doublet_separation``, ``cluster_pull``) an :class:`~virtlab.protocols.ExperimentStudy`; any other kind is refused.
     """
     raw, _ = _schema.read_yaml_file(path, "protocol")
     data = _schema.apply_overrides(raw, list(overrides))
@@ -769,7 +770,7 @@ def load_protocol_with_units(path: str | Path, overrides=()) -> Protocol | Exper
     data = resolve_omega(data)
     if data.get("omega") is None:
         data["omega"] = 2.0  # only a starting guess for the fit
-    if kind == "doublet_separation":
+    if kind in ("doublet_separation", "cluster_pull"):
         return ExperimentStudy.from_dict(data)
     return Protocol.from_dict(data)
 

@@ -5,10 +5,11 @@ the measured loads, about a second at 13-17 nodes per piece; the fitter (:func:`
 caches them by omega and keeps their number bounded (a grid of :data:`OMEGA_GRID_POINTS` and a
 Brent refinement to :data:`OMEGA_TOLERANCE` in ``log(omega - 1)``).
 
-* ``doublet_separation``: force against extension, or tabulated ``pull_off_force`` and
-  ``detachment_extension`` per sample.  Parameters: omega and the rigidity.  The force of a point
+* ``doublet_separation`` and ``cluster_pull``: force against extension, or tabulated ``pull_off_force``
+  and ``detachment_extension`` per sample.  Parameters: omega and the rigidity.  The force of a point
   past the detachment is 0 (the cells have come apart: nothing pulls); the extension 0 is the
-  held doublet at rest.
+  held doublet (or cluster) at rest.  A cluster comes apart where its first contact fails (the two
+  held ends are then in two pieces).
 * ``plate_compression``: force against gap.  The force is linear in the rigidity and the cell's
   reduced volume and the plates' omega_w are as the protocol gives them, so one run at the
   measured gaps fits the rigidity (in closed form).
@@ -46,8 +47,8 @@ TABLE_EXTENSIONS = tuple(float(e) for e in np.round(np.arange(0.1, 4.0001, 0.1),
 
 def experiment_model(study: ExperimentStudy, data: Measurements, system: UnitSystem) -> _ScaledModel:
     """The model of ``study`` for ``data`` (loads checked and converted to units of the cell radius)."""
-    if study.kind == "doublet_separation":
-        return _DoubletModel(study, system, data)
+    if study.kind in ("doublet_separation", "cluster_pull"):
+        return _PullModel(study, system, data)
     return _PlateModel(study, system, data)
 
 
@@ -89,7 +90,16 @@ def _largest_force(states: pd.DataFrame, detachment_force: float | None) -> floa
     return max(best, float(detachment_force)) if detachment_force is not None else best
 
 
-class _DoubletModel(_ScaledModel):
+def _cluster_name(study: ExperimentStudy) -> str:
+    from ..clusters import arrangement_of
+
+    return arrangement_of(study.cluster).name
+
+
+class _PullModel(_ScaledModel):
+    """A doublet or a cluster held at its two extreme free arcs and pulled apart (``doublet_separation``,
+    ``cluster_pull``: one experiment, :func:`virtlab.clusters.run_experiment`)."""
+
     load_column = "extension"
     omega_tolerance = OMEGA_TOLERANCE
     omega_step = OMEGA_STEP
@@ -97,7 +107,8 @@ class _DoubletModel(_ScaledModel):
     def __init__(self, study: ExperimentStudy, system: UnitSystem, data: Measurements):
         super().__init__(system)
         self.study = study
-        self.reduced = _loads(data, "extension", system, 0.0, 20.0, "pulls a doublet") if "extension" in data.table else {}
+        self.reduced = _loads(data, "extension", system, 0.0, 20.0, "pulls a doublet or a cluster") if "extension" in data.table else {}
+        self.what = "the doublet" if study.cluster is None else "the " + _cluster_name(study)
 
     def omega_grid(self, guess: float) -> list[float]:
         grid = {float(w) for w in 1.0 + np.geomspace(0.25, 49.0, OMEGA_GRID_POINTS)}
@@ -105,9 +116,10 @@ class _DoubletModel(_ScaledModel):
 
     def describe(self) -> str:
         s = self.study
-        return (f"doublet_separation: two cells of reduced volume v = {s.reduced_volume:g} held at the middles of their far free arcs "
+        held = "two cells" if s.cluster is None else f"the cells of a {_cluster_name(s)}"
+        return (f"{s.kind}: {held} of reduced volume v = {s.reduced_volume:g} held at the middles of the two extreme free arcs "
                 f"and pulled apart ({s.branch} branch, {s.nodes_per_piece} nodes per piece); force F = dE/d(separation) against the "
-                "extension beyond rest; a point past the detachment has F = 0")
+                "extension beyond rest; a point past the detachment (the first contact failing) has F = 0")
 
     def _run(self, omega: float, extensions: tuple[float, ...]):
         from ..clusters import run_experiment
@@ -125,7 +137,7 @@ class _DoubletModel(_ScaledModel):
             states, stop = result.tables["states"], result.tables["stops"].iloc[0]
             reached = list(states["force"].iloc[1:])  # row 0: the held doublet at rest
             if len(reached) < len(targets) and stop["reason"] != "SEPARATED":
-                raise SolverError(f"the doublet at omega = {omega:.6g} stopped at extension {stop['extension']:.6g} before "
+                raise SolverError(f"{self.what} at omega = {omega:.6g} stopped at extension {stop['extension']:.6g} before "
                                   f"{targets[len(reached)]:.6g} ({stop['reason']}: {stop['message']})")
             force = {0.0: float(states["force"].iloc[0])}
             force.update({t: (reached[k] if k < len(reached) else 0.0) for k, t in enumerate(targets)})
@@ -137,7 +149,7 @@ class _DoubletModel(_ScaledModel):
             values = result.values
             if values.get("detachment_extension") is None:
                 stop = result.tables["stops"].iloc[0]
-                raise SolverError(f"the doublet at omega = {omega:.6g} did not come apart by extension {TABLE_EXTENSIONS[-1]:g} "
+                raise SolverError(f"{self.what} at omega = {omega:.6g} did not come apart by extension {TABLE_EXTENSIONS[-1]:g} "
                                   f"({stop['reason']}: {stop['message']})")
             measured = {"detachment_extension": float(values["detachment_extension"]),
                         "pull_off_force": _largest_force(result.tables["states"], values.get("detachment_force"))}
