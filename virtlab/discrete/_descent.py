@@ -56,9 +56,11 @@ class VanishingPiece(SolverError):
         super().__init__(f"the descent shortens piece {piece} to zero length", state=state)
 
 
-def _reduced(state_like: State, x: np.ndarray, lam: np.ndarray):
+def _reduced(state_like: State, x: np.ndarray, lam: np.ndarray, ev=None):
+    """``(grad L, Z, mu, u)``: the eigenpairs of the reduced Hessian at ``(x, lam)`` (``ev`` its evaluation, if made)."""
     pr, params = state_like.problem, state_like.parameters
-    ev = pr.evaluate(np.concatenate([x, lam]), params)
+    if ev is None:
+        ev = pr.evaluate(np.concatenate([x, lam]), params)
     grad = ev.residual[: len(x)]
     jac = ev.constraint_jacobian
     jac = jac.toarray() if sp.issparse(jac) else np.asarray(jac)
@@ -74,11 +76,11 @@ def _reduced(state_like: State, x: np.ndarray, lam: np.ndarray):
     return grad, z, mu, u
 
 
-def _convex_step(state_like: State, x: np.ndarray, lam: np.ndarray):
-    """``(grad L, Newton step on the tangent space)`` where the reduced Hessian at ``(x, lam)`` is positive definite
-    (its index, from the KKT inertia, is 0), else None (an unstable state, or an index that is not decided)."""
-    pr, params = state_like.problem, state_like.parameters
-    ev = pr.evaluate(np.concatenate([x, lam]), params)
+def _convex_step(state_like: State, x: np.ndarray, ev):
+    """``(grad L, Newton step on the tangent space)`` where the reduced Hessian at ``x`` (``ev`` the evaluation
+    there) is positive definite (its index, from the KKT inertia, is 0), else None (an unstable state, or an index
+    that is not decided)."""
+    pr = state_like.problem
     n = len(x)
     try:
         factor = factorize(ev.matrix())
@@ -143,11 +145,12 @@ def descend(state: State, direction: np.ndarray | None = None, eps: float = 0.0,
         shortest = int(np.argmin(x[ell_idx]))
         if x[ell_idx][shortest] < PIECE_FLOOR:
             raise VanishingPiece(shortest, State(pr, np.concatenate([x, lam]), pr.parameters_from(np.concatenate([x, lam]), state.parameters)))
-        convex = _convex_step(state, x, lam) if newton else None
+        ev = pr.evaluate(np.concatenate([x, lam]), state.parameters)
+        convex = _convex_step(state, x, ev) if newton else None
         if convex is not None:
             grad, dy = convex
         else:
-            grad, z, mu, u = _reduced(state, x, lam)
+            grad, z, mu, u = _reduced(state, x, lam, ev)
             rg = z.T @ grad
             coef = (u.T @ rg) / np.maximum(np.abs(mu), floor)
             dy = -z @ (u @ coef)
