@@ -111,3 +111,27 @@ def test_symmetric_square_cell_is_stable_from_just_below_R0_to_failure_and_a_sad
     st = lattice_start("square", 4.0, r0 * (1 - 3e-3), 12)
     spec = st.spectrum(1)
     assert st.index == 1 and spec.lowest < 0 and energy_along(st, spec.modes[:, 0], 1e-3) < 0
+
+
+def test_the_rigid_motions_keep_every_constraint_but_the_gauge_with_pulls_and_plates():
+    """A pulled chain (gauge x, y: the pull fixes the rotation) and a chain pressed between plates (gauge x): along each
+    rigid mode every constraint but the gauge rows is unchanged to first order, and the gauge rows see each mode.
+    (The gauge rows are the last rows of the Jacobian, as ``Layout`` orders them; the single-entry test above does not
+    apply, since a wall row pins one tangent angle too.)"""
+    from virtlab.discrete import extent, plates, pulled_apart, with_walls
+
+    st = follow(cluster_start(cell_chain(3), 4.0, 10), "volume", [0.9], topology="fixed").targets[-1].state
+    held = pulled_apart(st)
+    held = held.problem.solve(held.z, held.parameters)
+    (_, _, y0), (_, _, y1) = extent(st, (0.0, 1.0))
+    pressed = with_walls(st, plates(0.5 * (y0 + y1)), gap=1.002 * (y1 - y0), wall_adhesion=1.0)
+    pressed = follow(pressed, "gap", [0.99 * (y1 - y0)], topology="free").targets[-1].state
+    for s, gauge in ((held, ("x", "y")), (pressed, ("x",))):
+        assert s.problem.cluster.gauge == gauge
+        jac = s.evaluation.constraint_jacobian
+        jac = jac.toarray() if hasattr(jac, "toarray") else np.asarray(jac)
+        rigid = rigid_modes(s)
+        k = rigid.shape[1]
+        assert k == len(gauge)
+        assert np.max(np.abs(jac[:-k, : rigid.shape[0]] @ rigid)) < 1e-12
+        assert np.allclose(jac[-k:, : rigid.shape[0]] @ rigid, np.eye(k))
