@@ -38,7 +38,7 @@ class CellStates:
     height_slope : dH/dR
     line_tension : gamma, multiplier of the length constraint (Omega = E + gamma L + dp A, Eq. 2)
     pressure_difference : Delta p, multiplier of the area constraint (0 without one)
-    min_eigenvalue : smallest eigenvalue of the constrained Hessian (L2 metric), where computed
+    min_eigenvalue : smallest eigenvalue of the constrained Hessian (L2 metric modulo rigid motions), where computed
     index : unstable directions of the constrained Hessian, counted in full (0: stable; -1: no verdict, e.g.
         at the failure point B = 0 where the constrained Hessian is degenerate), where computed
     """

@@ -6,7 +6,8 @@ on ``g(x) = 0`` instead:
 
 * multipliers by least squares, ``lambda = argmin |grad E + J^T lambda|``;
 * the reduced Hessian of the Lagrangian on the null space ``Z`` of ``J`` in the L2 metric ``G``
-  (:mod:`._stability`), each eigenvalue ``mu`` replaced by ``max(|mu|, floor)`` (saddle-free Newton:
+  (:func:`._stability.metric`; here a preconditioner of the step, not a reported number, so ``G`` itself rather
+  than the spectrum's quotient by rigid motions), each eigenvalue ``mu`` replaced by ``max(|mu|, floor)`` (saddle-free Newton:
   negative directions are descended, not ascended).  The floor sets how fast a weakly unstable state is left:
   along an eigenvalue ``mu < 0`` the displacement grows by ``1 + |mu|/floor`` per step.  At 0.01 a kick from the
   3 x 3 stack just past its D4 pitchfork (``mu = -0.007``) needs 5 such steps, against 37 at 0.1; the step cap
