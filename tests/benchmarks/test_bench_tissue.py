@@ -1,7 +1,7 @@
 """Tissue scale: hexagonal stacks of 7 to 271 cells and square stacks of 9 to 400, cost against the number of cells,
 and stacks between plates.
 
-Run on demand: ``python3 -m pytest tests/benchmarks/test_bench_tissue.py --benchmark-enable -s`` (about 6 min
+Run on demand: ``python3 -m pytest tests/benchmarks/test_bench_tissue.py --benchmark-enable -s`` (about 9 min
 here).  For each cluster: the direct start (one fixed-area Newton from the cut circles, ``cluster_start(volume=)``),
 one load step (Newton from the state at v = 0.985 to v = 0.984, the cost of a relaxation along a path) and the
 index (counted in full from the sparse augmented Hessian).  Reported: seconds, Newton iterations, KKT rows and

@@ -165,9 +165,10 @@ SEARCH_FLOOR = 0.1  # the search's descents: saddle-free steps throughout, with 
 def other_minima(state: State, modes: int = 4, amplitudes=(0.05, 0.15, 0.6), *, copies: bool = False) -> list[Minimum]:
     """Distinct stable states near ``state`` at its load: the state itself, and descents from kicks along its
     ``modes`` softest modes (both signs, each amplitude) that keep the cells apart (a kick into a contact
-    stops there); the descents are saddle-free throughout, which travel further than Newton steps.  States with the same contact graph and symmetry and energy within 1e-9 (relative) are the
-    same state or copies of one another that the cluster's symmetry maps onto each other: with ``copies``
-    the copies found at another place are kept (``copy_of`` names the first), else removed.  Sorted by energy."""
+    stops there); the descents are saddle-free throughout, which travel further than Newton steps.  States with the
+    same contact graph and symmetry and energy within 1e-9 (relative) are the same state or copies of one another
+    that the cluster's symmetry maps onto each other: with ``copies`` the copies found at another place are kept
+    (``copy_of`` names the first), else removed.  Sorted by energy."""
     found = [Minimum(state, "followed")]
     if modes <= 0:
         return found

@@ -30,8 +30,9 @@ or, for tabulated properties::
 The virtual experiments (:mod:`virtlab.clusters`) are compared the same way, each with its own
 columns (:data:`VOCABULARIES`): ``doublet_separation`` and ``cluster_pull`` force against ``extension``
 (a length), or tabulated ``pull_off_force`` and ``detachment_extension`` per sample (omega and the rigidity
-fitted; a pulled cluster comes apart where its first contact fails); ``plate_compression`` force against ``gap`` (a length; the rigidity fitted, the cell's
-reduced volume and the plates' omega_w as the protocol gives them).
+fitted; a pulled cluster comes apart where its first contact fails); ``plate_compression`` force against
+``gap`` (a length; the rigidity fitted, the cell's reduced volume and the plates' omega_w as the protocol gives
+them).
 
 One fitter serves every model (:func:`_fit_sample`): the rigidity enters every force linearly,
 so at each omega it is solved in closed form (variable projection); omega is searched on the
