@@ -77,3 +77,30 @@ def test_doublet_with_fixed_area_matches_the_shooting_reference(omega, volume):
     assert np.allclose(st.line_tensions, r.gamma, atol=1e-8)
     assert np.allclose(st.pressure_differences, r.dp, atol=1e-8)
     assert np.allclose(st.problem.system.cell_areas(st.x, st.lattice), math.pi * volume, atol=1e-12)
+
+
+def test_a_load_step_of_a_square_stack_takes_the_undamped_newton_iterates():
+    """Changing a 5 x 5 stack's areas by 0.1 %: the first full Newton step raises the KKT residual (the constraints'
+    curvature times large multipliers) and the second lowers it far below the start.  Newton keeps the pair (its look
+    ahead), so it lands in 4 iterations on the state that undamped Newton, written here with SciPy's sparse solver,
+    reaches in 4; halving the first step to keep the residual monotone took 7."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    from virtlab.discrete import cluster_start, square_stack
+
+    st = cluster_start(square_stack(5), 4.0, 8, volume=0.985)
+    params = Parameters(adhesion=4.0, volume=0.984)
+    pr = st.problem
+    z = np.array(st.z)
+    residuals = []
+    for _ in range(8):
+        ev = pr.evaluate(z, params)
+        residuals.append(float(np.max(np.abs(ev.residual))))
+        if residuals[-1] < 1e-11:
+            break
+        z = z - spla.spsolve(sp.csc_matrix(ev.matrix()), ev.residual)
+    assert residuals[1] > residuals[0] and residuals[-1] < 1e-11 and len(residuals) <= 6, residuals
+    relaxed = pr.solve(st.z, params)
+    assert relaxed.iterations <= len(residuals) - 1
+    assert np.max(np.abs(relaxed.z - z)) < 1e-9
