@@ -83,7 +83,8 @@ class SolverError(RuntimeError):
     def __init__(self, message: str, *, residual: float | None = None, state: object | None = None):
         self.residual = residual
         self.state = state
-        super().__init__(message if residual is None else f"{message} (residual {residual:.3e})")
+        said = "" if residual is None else f"(residual {residual:.3e})"
+        super().__init__(message if said in message else f"{message} {said}")  # a re-raised error says it once
 
 
 class FitError(RuntimeError):

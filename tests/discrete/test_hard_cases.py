@@ -172,3 +172,10 @@ def test_chosen_resolution_meets_the_tolerance_against_the_analytic_cell():
         assert abs(got.energy[0] - ref.energy[0]) <= 10 * tol * max(1.0, abs(ref.energy[0]))
     st = DiscreteSolver(tolerance=1e-10, stability=False).relax_states(scene, [r0 * 1.02])[0]
     assert st.problem.order + 1 == tight
+
+
+def test_an_error_passed_on_with_its_residual_says_the_residual_once():
+    """A caller that adds what it was doing to a solver's error, and passes the residual on, does not repeat it."""
+    inner = SolverError("Newton did not converge in 80 iterations", residual=5.031e-2)
+    outer = SolverError(f"no equilibrium found from the cut circles: {inner}", residual=inner.residual)
+    assert str(outer).count("(residual 5.031e-02)") == 1 and str(outer).endswith("(residual 5.031e-02)")
