@@ -210,7 +210,7 @@ def test_a_contact_that_vanishes_is_located_and_its_length_extrapolates_to_zero(
     """The 7-cell stack at omega = 4: going down in v a contact with the centre shrinks to zero.  The last states the
     path met on the old graph have that contact short, shrinking towards the located event: a straight line through
     the last two meets zero at the event, to the square of their distance from it."""
-    start = cluster_start(hexagonal_stack(1), 4.0, 8)
+    start = cluster_start(hexagonal_stack(1), 4.0, 6)  # 6 nodes a piece: the same events as 8 (0.9329 and 0.9327), 4x faster
     path = follow(start, "volume", [0.93], topology="free")
     gone = [t for t in path.transitions if t.kind == "contact_vanishes"]
     assert gone, [t.kind for t in path.transitions]
