@@ -31,6 +31,7 @@ import scipy.sparse as sp
 
 from ..errors import SolverError
 from ._linalg import factorize
+from ._newton import initial_multipliers
 from ._problem import State
 from ._stability import metric, null_space, project_onto_constraints
 from ._threads import one_thread
@@ -94,12 +95,8 @@ def _convex_step(state_like: State, x: np.ndarray, ev):
 
 
 def _multipliers(state_like: State, x: np.ndarray) -> np.ndarray:
-    pr, params = state_like.problem, state_like.parameters
-    ev = pr.evaluate(np.concatenate([x, np.zeros(pr.m)]), params)
-    jac = ev.constraint_jacobian
-    jac = jac.toarray() if sp.issparse(jac) else np.asarray(jac)
-    lam, *_ = np.linalg.lstsq(jac.T, -ev.residual[: len(x)], rcond=None)
-    return lam
+    """The least-squares multipliers at ``x`` (sparse normal equations for a large cluster, as Newton's start)."""
+    return initial_multipliers(state_like.problem, x, state_like.parameters)
 
 
 def _energy(state_like: State, x: np.ndarray) -> float:
