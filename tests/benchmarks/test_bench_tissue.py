@@ -1,7 +1,7 @@
 """Tissue scale: hexagonal stacks of 7 to 271 cells and square stacks of 9 to 400, cost against the number of cells,
 and stacks between plates.
 
-Run on demand: ``python3 -m pytest tests/benchmarks/test_bench_tissue.py --benchmark-enable -s`` (about 9 min
+Run on demand: ``python3 -m pytest tests/benchmarks/test_bench_tissue.py --benchmark-enable -s`` (about 8 min
 here).  For each cluster: the direct start (one fixed-area Newton from the cut circles, ``cluster_start(volume=)``),
 one load step (Newton from the state at v = 0.985 to v = 0.984, the cost of a relaxation along a path) and the
 index (counted in full from the sparse augmented Hessian).  Reported: seconds, Newton iterations, KKT rows and
@@ -94,8 +94,10 @@ def _compress(rings: int) -> dict:
 
 @pytest.mark.benchmark(group="tissue-scale")
 def test_hexagonal_stacks_between_plates(benchmark):
-    """19 and 37 cells compressed to 1 % strain between adhesive plates; every target state stable.  (61 cells,
-    the same function with rings=4, took 143 s here: the plates' contact events are located one cell at a time.)"""
+    """19 and 37 cells compressed to 1 % strain between adhesive plates; every target state stable.  (61 and 127
+    cells, the same function with rings=4 and 6, are in the README's table.)  Each size meets two events, one per
+    plate (a row of cells touching a plate together attaches in one event); the time goes into the relaxations
+    after them and the continuation's sparse factorisations."""
     rows = [_compress(r) for r in (2, 3)]
     benchmark.pedantic(lambda: None, rounds=1, iterations=1)
     benchmark.extra_info.update({"rows": rows})
