@@ -37,28 +37,26 @@ def _largest_step(z: np.ndarray, step: np.ndarray, ell_idx, theta_idx) -> float:
     return alpha
 
 
-def full_step(z: np.ndarray, step: np.ndarray, merit: float, residual_at, newton_step, largest_step, *,
-              look_ahead: bool = True):
+def _full_step(problem: Problem, params: Parameters, z: np.ndarray, step: np.ndarray, merit: float, ell_idx, theta_idx,
+               look_ahead: bool):
     """The full Newton ``step`` from ``z``, kept if it decreases the merit ``|F|^2`` (Armijo), or else if the Newton
-    step from its end brings the merit below ``merit`` (the look ahead, a watchdog step).
-
-    ``residual_at(z) -> (payload, F)``; ``newton_step(payload, F) -> step``; ``largest_step(z, step)`` the largest
-    fraction of a step that is allowed.  Returns ``(iterations, z, payload, F)`` for the point kept (1 or 2 steps), or
-    None: the caller backtracks from ``z``.
-    """
+    step from its end brings the merit below ``merit`` (the look ahead, a watchdog step).  Returns
+    ``(iterations, z, evaluation, F)`` for the point kept (1 or 2 steps), or None: the caller backtracks from ``z``."""
     z_1 = z + step
-    payload_1, r_1 = residual_at(z_1)
+    ev_1 = problem.evaluate(z_1, params)
+    r_1 = ev_1.residual
     if not np.all(np.isfinite(r_1)):
         return None
     if float(r_1 @ r_1) <= (1.0 - 1e-4) * merit:
-        return 1, z_1, payload_1, r_1
+        return 1, z_1, ev_1, r_1
     if not look_ahead:
         return None
-    step_1 = newton_step(payload_1, r_1)
-    z_2 = z_1 + largest_step(z_1, step_1) * step_1
-    payload_2, r_2 = residual_at(z_2)
+    step_1 = -factorize(ev_1.matrix()).solve(r_1)
+    z_2 = z_1 + _largest_step(z_1, step_1, ell_idx, theta_idx) * step_1
+    ev_2 = problem.evaluate(z_2, params)
+    r_2 = ev_2.residual
     if np.all(np.isfinite(r_2)) and float(r_2 @ r_2) <= (1.0 - 1e-4) * merit:
-        return 2, z_2, payload_2, r_2
+        return 2, z_2, ev_2, r_2
     return None
 
 
@@ -80,7 +78,6 @@ def initial_multipliers(problem: Problem, x: np.ndarray, params: Parameters) -> 
 def newton(problem: Problem, z: np.ndarray, params: Parameters, *, tol: float = 1e-10, max_iter: int = 40) -> State:
     """Solve ``F(z; params) = 0`` from ``z``; raises SolverError (with the residual) when it fails."""
     z = np.array(z, dtype=float)
-    lay = problem.layout
     n = problem.n_x
     ell_idx = problem.system.EL
     theta_idx = problem.system.TH.ravel()
@@ -91,17 +88,6 @@ def newton(problem: Problem, z: np.ndarray, params: Parameters, *, tol: float = 
     if not np.all(np.isfinite(res_vec)):
         raise SolverError("non-finite KKT residual at the starting point")
     res = float(np.max(np.abs(res_vec)))
-
-    def residual_at(zz):
-        ev_z = problem.evaluate(zz, params)
-        return ev_z, ev_z.residual
-
-    def newton_step(ev_z, r):
-        return -factorize(ev_z.matrix()).solve(r)
-
-    def largest_step(zz, d):
-        return _largest_step(zz, d, ell_idx, theta_idx)
-
     it = -1
     while it < max_iter:
         it += 1
@@ -115,10 +101,10 @@ def newton(problem: Problem, z: np.ndarray, params: Parameters, *, tol: float = 
             return State(problem, z, problem.parameters_from(z, params), res, it, factor)
         if it == max_iter:
             break
-        alpha = largest_step(z, step)
+        alpha = _largest_step(z, step, ell_idx, theta_idx)
         merit = float(res_vec @ res_vec)
         if alpha == 1.0:  # a full Newton step: kept if it decreases the merit, or if the next one does
-            taken = full_step(z, step, merit, residual_at, newton_step, largest_step, look_ahead=it + 1 < max_iter)
+            taken = _full_step(problem, params, z, step, merit, ell_idx, theta_idx, look_ahead=it + 1 < max_iter)
             if taken is not None:
                 used, z, ev, res_vec = taken
                 res = float(np.max(np.abs(res_vec)))
