@@ -15,6 +15,12 @@ on ``g(x) = 0`` instead:
 * a step ``dx = -Z U diag(1/|mu|) U^T Z^T grad L``, projected back onto the constraints, with backtracking
   on the energy.
 
+A sparse system (a large cluster) takes the same step without the dense null space: the eigenpairs with
+``mu < floor`` (every unstable one and the soft ones; :func:`._stability.lowest_modes`, Lanczos on the KKT
+factorisation) are the only ones the floor changes, so the step is Newton's on the rest of the gradient (one
+solve with that factorisation) plus ``-v (v^T grad L) / max(|mu|, floor)`` along each of them.  In exact
+arithmetic it is the dense step, and no size limit applies.
+
 Where the reduced Hessian is positive definite (index 0 from the KKT inertia, a sparse factorisation) the step
 is Newton's, ``dx = -Z (Z^T H Z)^-1 Z^T grad L``, solved with that factorisation: no dense projection and no
 eigenproblem (it is a descent direction there, and the backtracking keeps the energy falling).  Saddle-free
@@ -25,15 +31,17 @@ parameters of the problem are unknowns of the descent too (e.g. the spacing, for
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
 from ..errors import SolverError
-from ._linalg import factorize
+from ._linalg import INERTIA_DENSE_LIMIT, factorize
 from ._newton import initial_multipliers
 from ._problem import State
-from ._stability import metric, null_space, project_onto_constraints
+from ._stability import lowest_modes, metric, null_space, project_onto_constraints
 from ._threads import one_thread
 
 
@@ -45,9 +53,6 @@ class Touching(SolverError):
 
     def __init__(self, state: State):
         super().__init__("the descent brings two cells into contact", state=state)
-
-
-DESCENT_LIMIT = 12000  # unknowns: above this the dense reduced Hessian (and its eigenproblem) is not attempted
 
 
 class VanishingPiece(SolverError):
@@ -78,20 +83,89 @@ def _reduced(state_like: State, x: np.ndarray, lam: np.ndarray, ev=None):
     return grad, z, mu, u
 
 
-def _convex_step(state_like: State, x: np.ndarray, ev):
-    """``(grad L, Newton step on the tangent space)`` where the reduced Hessian at ``x`` (``ev`` the evaluation
-    there) is positive definite (its index, from the KKT inertia, is 0), else None (an unstable state, or an index
-    that is not decided)."""
-    pr = state_like.problem
-    n = len(x)
+def _factor_and_index(ev, m: int):
+    """The KKT factorisation at an evaluation and the index from it (None where either is not to be had)."""
     try:
         factor = factorize(ev.matrix())
-        if factor.constrained_index(pr.m) != 0:
-            return None
-        step = factor.solve(np.concatenate([-ev.residual[:n], np.zeros(pr.m)]))[:n]
     except SolverError:
-        return None
-    return ev.residual[:n], step
+        return None, None
+    try:
+        return factor, factor.constrained_index(m)
+    except SolverError:
+        return factor, None
+
+
+def _sparse_saddle_free(factor, g: np.ndarray, grad: np.ndarray, index: int, floor: float) -> np.ndarray:
+    """The saddle-free step ``-sum_i v_i (v_i^T grad) / max(|mu_i|, floor)`` of a sparse system: Newton's solve on
+    the gradient less its part along the pairs below ``floor`` (metric ``g``), those pairs' part by their eigenvalues."""
+    n = len(grad)
+    mu, v = lowest_modes(factor, n, lambda w: g * w, index, below=floor)
+    c = v.T @ grad
+    rest = factor.solve(np.concatenate([-(grad - g * (v @ c)), np.zeros(factor.size - n)]))[:n]
+    rest -= v @ (v.T @ (g * rest))  # the low pairs' part of the solve is rounding only
+    return rest - v @ (c / np.maximum(np.abs(mu), floor))
+
+
+def _undecided(state_like: State, x: np.ndarray, lam: np.ndarray) -> SolverError:
+    return SolverError("the step needs the index of the state, and it is not decided here (near a bifurcation)",
+                       state=State(state_like.problem, np.concatenate([x, lam]), state_like.parameters))
+
+
+def _step(state_like: State, x: np.ndarray, lam: np.ndarray, ev, floor: float, newton: bool):
+    """``(grad L, step, stable)`` at ``(x, lam)`` (``ev`` the evaluation there): Newton's on the tangent space where the
+    reduced Hessian is positive definite (index 0 from the KKT inertia) and ``newton``, else the saddle-free step
+    (dense, or by the low eigenpairs for a sparse system)."""
+    pr = state_like.problem
+    n = len(x)
+    grad = ev.residual[:n]
+    factor, index = _factor_and_index(ev, pr.m)
+    if newton and index == 0:
+        try:
+            return grad, factor.solve(np.concatenate([-grad, np.zeros(pr.m)]))[:n], True
+        except SolverError:
+            pass
+    if factor is not None and factor.sparse and index is not None:
+        g = metric(State(pr, np.concatenate([x, lam]), state_like.parameters))
+        return grad, _sparse_saddle_free(factor, g, grad, index, floor), index == 0
+    if factor is not None and factor.sparse and factor.size > INERTIA_DENSE_LIMIT:
+        raise _undecided(state_like, x, lam)
+    grad, z, mu, u = _reduced(state_like, x, lam, ev)
+    coef = (u.T @ (z.T @ grad)) / np.maximum(np.abs(mu), floor)
+    return grad, -z @ (u @ coef), bool(np.min(mu) > 0)
+
+
+@dataclass(frozen=True)
+class Steps:
+    """The steps on the constraint manifold at one point (the string method's images): all tangent to ``g = 0``."""
+
+    grad: np.ndarray  # of the Lagrangian, least-squares multipliers
+    natural: np.ndarray  # steepest descent in the metric G: -Z (Z^T G Z)^-1 Z^T grad
+    saddle_free: np.ndarray  # -Z U diag(1/max(|mu|, floor)) U^T Z^T grad
+    newton: np.ndarray  # -Z (Z^T H Z)^-1 Z^T grad
+    negatives: int  # the index at this point
+
+
+def steps_at(state_like: State, x: np.ndarray, floor: float) -> Steps:
+    """:class:`Steps` at ``x`` (dense eigenpairs for a small system; for a sparse one the KKT factorisation, the
+    pairs below ``floor`` by Lanczos and one factorisation of ``[[G, J^T], [J, 0]]`` for the natural gradient)."""
+    pr = state_like.problem
+    lam = _multipliers(state_like, x)
+    ev = pr.evaluate(np.concatenate([x, lam]), state_like.parameters)
+    n = len(x)
+    grad = ev.residual[:n]
+    factor, index = _factor_and_index(ev, pr.m) if sp.issparse(ev.constraint_jacobian) else (None, None)
+    if factor is not None and index is not None:
+        g = metric(State(pr, np.concatenate([x, lam]), state_like.parameters))
+        jac = sp.csr_matrix(ev.constraint_jacobian)
+        natural = factorize(sp.bmat([[sp.diags(g), jac.T], [jac, None]], format="csc")).solve(
+            np.concatenate([-grad, np.zeros(pr.m)]))[:n]
+        newton = factor.solve(np.concatenate([-grad, np.zeros(pr.m)]))[:n]
+        return Steps(grad, natural, _sparse_saddle_free(factor, g, grad, index, floor), newton, index)
+    if factor is not None and factor.size > INERTIA_DENSE_LIMIT:
+        raise _undecided(state_like, x, lam)
+    grad, z, mu, u = _reduced(state_like, x, lam, ev)
+    rg = u.T @ (z.T @ grad)  # the reduced gradient in the G-orthonormal eigenbasis
+    return Steps(grad, -z @ (u @ rg), -z @ (u @ (rg / np.maximum(np.abs(mu), floor))), -z @ (u @ (rg / mu)), int(np.sum(mu < 0)))
 
 
 def _multipliers(state_like: State, x: np.ndarray) -> np.ndarray:
@@ -122,9 +196,6 @@ def descend(state: State, direction: np.ndarray | None = None, eps: float = 0.0,
     """
     pr = state.problem
     n = pr.n_x + pr.n_q
-    if n > DESCENT_LIMIT:  # its projections and eigenproblems are dense: O(n^2) memory, O(n^3) time per step
-        raise SolverError(f"the descent to a stable state is dense and the cluster has {n} unknowns (at most {DESCENT_LIMIT}): "
-                          "no stable state is sought from this unstable one", state=state)
     x = state.z[:n].copy()
     if direction is not None and eps:
         kick = eps * np.asarray(direction, dtype=float)
@@ -144,17 +215,10 @@ def descend(state: State, direction: np.ndarray | None = None, eps: float = 0.0,
         if x[ell_idx][shortest] < PIECE_FLOOR:
             raise VanishingPiece(shortest, State(pr, np.concatenate([x, lam]), pr.parameters_from(np.concatenate([x, lam]), state.parameters)))
         ev = pr.evaluate(np.concatenate([x, lam]), state.parameters)
-        convex = _convex_step(state, x, ev) if newton else None
-        if convex is not None:
-            grad, dy = convex
-        else:
-            grad, z, mu, u = _reduced(state, x, lam, ev)
-            rg = z.T @ grad
-            coef = (u.T @ rg) / np.maximum(np.abs(mu), floor)
-            dy = -z @ (u @ coef)
+        grad, dy, stable = _step(state, x, lam, ev, floor, newton)
         last = State(pr, np.concatenate([x, lam]), pr.parameters_from(np.concatenate([x, lam]), state.parameters))
         gnorm = float(np.max(np.abs(grad)))
-        if (convex is not None or np.min(mu) > 0) and (gnorm < polish_at or (gnorm < 1e-2 and stalled >= 3)) and it - polished_at >= 5:
+        if stable and (gnorm < polish_at or (gnorm < 1e-2 and stalled >= 3)) and it - polished_at >= 5:
             polished_at = it
             polished = _polish(last, tol)
             if polished is not None:

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError, SolverError
-from ._descent import DESCENT_LIMIT, _energy, _multipliers, _reduced, descend
+from ._descent import _energy, _multipliers, descend, steps_at
 from ._problem import State
 from ._stability import metric, project_onto_constraints
 from ._threads import one_thread
@@ -99,8 +99,6 @@ def minimum_energy_path(a: State, b: State, *, images: int = 13, max_iter: int =
         raise SolverError(f"a minimum-energy path joins two minima; the ends have index {a.index} and {b.index}", state=a if a.index else b)
     pr, params = a.problem, a.parameters
     n = pr.n_x + pr.n_q
-    if n > DESCENT_LIMIT:
-        raise SolverError(f"the string's steps are dense and the problem has {n} unknowns (at most {DESCENT_LIMIT})", state=a)
     xa, xb = a.z[:n].copy(), b.z[:n].copy()
     w = metric(a)
     if _distance(xa, xb, w) < 1e-8:
@@ -140,25 +138,22 @@ def minimum_energy_path(a: State, b: State, *, images: int = 13, max_iter: int =
         for i in range(1, len(xs) - 1):
             x = xs[i]
             check(x, overlap=False)  # the gap (costly) is checked whenever Newton is tried, and on the final string
-            grad, zb, mu, u = _reduced(a, x, _multipliers(a, x))
-            rg = u.T @ (zb.T @ grad)  # the reduced gradient in the G-orthonormal eigenbasis
+            st = steps_at(a, x, floor)
             up = xs[i + 1] if energies[i + 1] >= energies[i - 1] else xs[i - 1]
             tau = (up - x) if i != pinned else (xs[i + 1] - xs[i - 1])
             tau = tau / max(_norm(tau, w), 1e-300)
-            natural = -zb @ (u @ rg)  # steepest descent on the manifold in the metric G
-            residual = max(residual, _norm(natural - tau * (tau @ (w * natural)), w))
+            residual = max(residual, _norm(st.natural - tau * (tau @ (w * st.natural)), w))
             if i == pinned:
                 if not climbing:
                     continue
-                if int(np.sum(mu < 0)) == 1:
-                    step = -zb @ (u @ (rg / mu))  # Newton towards the saddle: uphill along its one unstable direction
+                if st.negatives == 1:
+                    step = st.newton  # Newton towards the saddle: uphill along its one unstable direction
                 else:  # downhill across the path, uphill along it (the climbing image's force, preconditioned)
-                    step = -zb @ (u @ (rg / np.maximum(np.abs(mu), floor)))
-                    step = step - 2.0 * tau * (tau @ (w * step))
+                    step = st.saddle_free - 2.0 * tau * (tau @ (w * st.saddle_free))
             else:
                 # the whole step, its part along the path too: the redistribution below undoes the motion along the
                 # path (removing that part before the step instead makes the string unstable)
-                step = -zb @ (u @ (rg / np.maximum(np.abs(mu), floor)))
+                step = st.saddle_free
             big = float(np.max(np.abs(step)))
             alpha = min(1.0, max_step / big) if big > 0 else 1.0
             moved[i] = project_onto_constraints(a, x + alpha * step, max_step=0.05)

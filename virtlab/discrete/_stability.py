@@ -14,6 +14,13 @@ metric the eigenvalues are those of the problem without gauge rows on the G-orth
 and do not depend on which junction and angle the gauge pins (a state and its mirror image, numbered
 differently, have the same spectrum).  With ``G`` itself they would.
 
+A sparse system (a large cluster) gets its lowest eigenpairs by Lanczos (ARPACK) in shift-invert mode about 0
+without forming ``Z``: ``OP b = x``, ``[[H, J^T], [J, 0]] [x; y] = [b; 0]`` (one factorisation of the KKT matrix), is
+``Z (Z^T H Z)^-1 Z^T b``, self-adjoint in the metric, whose eigenvalues ``1/mu`` are largest for the least
+positive ``mu`` and negative for the unstable ones (all ``index`` of them are its most negative eigenvalues).
+The metric may be semi-definite on the whole space (the quotient's is zero on ``R``) as long as it is definite
+on ``Z``, which ARPACK's shift-invert mode allows.
+
 The *index* (number of negative ``mu``) is always counted in full from the inertia of the KKT matrix
 (:mod:`._linalg`), so a request for a few eigenvalues never caps it.  A perturbation ``x + eps Z u``
 projected back onto ``g = 0`` changes the energy by ``eps^2/2 u^T Z^T H Z u + O(eps^3)``
@@ -27,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from ..errors import SolverError
 from ._linalg import gram_solve
@@ -93,6 +101,10 @@ def constrained_spectrum(state, count: int | None = 6) -> Spectrum:
     """The ``count`` lowest eigenpairs (all if None) of the constrained Hessian at ``state``."""
     ev = state.evaluation
     jac = ev.constraint_jacobian
+    if sp.issparse(jac) and count is not None:
+        n = state.problem.n_x + state.problem.n_q
+        mu, modes = lowest_modes(state.kkt_factor, n, quotient_metric(state), state.index, count=min(count, n - 1))
+        return Spectrum(mu[:count], modes[:, :count], state.index)
     jac = jac.toarray() if sp.issparse(jac) else np.asarray(jac)
     hess = ev.hessian
     z = null_space(jac)
@@ -100,6 +112,75 @@ def constrained_spectrum(state, count: int | None = 6) -> Spectrum:
     k = z.shape[1] if count is None else min(count, z.shape[1])
     mu, u = sla.eigh(0.5 * (reduced + reduced.T), quotient_gram(state, z), subset_by_index=[0, k - 1])
     return Spectrum(mu, z @ u, state.index)
+
+
+def quotient_metric(state):
+    """The metric modulo the rigid motions as a function ``v -> G v - G R (R^T G R)^-1 R^T G v`` (a low-rank
+    correction of the diagonal ``G``; :func:`quotient_gram` is its matrix on a basis)."""
+    g = metric(state)
+    r = rigid_modes(state)
+    if not r.shape[1]:
+        return lambda v: g * v
+    gr = g[:, None] * r
+    inv = np.linalg.inv(r.T @ gr)
+    return lambda v: g * v - gr @ (inv @ (gr.T @ v))
+
+
+LANCZOS_TOL = 1e-12  # relative accuracy of the Ritz values (ARPACK's tol)
+MODES_LIMIT = 400  # eigenpairs below a threshold that a sparse system may need: more than this is an error
+
+
+def lowest_modes(factor, n: int, gmul, index: int, *, count: int | None = None, below: float | None = None):
+    """``(mu, V)``, ascending, of the constrained Hessian of a sparse KKT system, ``V`` normalised in the metric.
+
+    ``factor``: the factorised KKT matrix ``[[H, J^T], [J, 0]]`` (``n`` unknowns first); ``gmul``: ``v -> G v``, the
+    metric (definite on the null space of ``J``); ``index``: the number of negative eigenvalues (counted in full
+    from the inertia).  Returns all ``index`` unstable pairs and then the least positive ones: ``count`` pairs in
+    all, or (``below``) every pair whose eigenvalue is below ``below``.  Lanczos in shift-invert mode about 0:
+    ``OP = Z (Z^T H Z)^-1 Z^T G`` by one solve with the factor per product (see the module's text).
+    """
+    def solve(b):
+        return factor.solve(np.concatenate([b, np.zeros(factor.size - n)]))[:n]
+
+    op = spla.LinearOperator((n, n), matvec=solve, dtype=float)
+    m_op = spla.LinearOperator((n, n), matvec=gmul, dtype=float)
+    a_op = spla.LinearOperator((n, n), matvec=lambda v: v, dtype=float)  # not used in shift-invert mode (OPinv is)
+    rng = np.random.default_rng(0)
+    v0 = solve(gmul(rng.standard_normal(n)))  # a start in the null space of J (OP's range)
+
+    def pairs(k: int, which: str):
+        try:
+            mu, v = spla.eigsh(a_op, k=k, M=m_op, sigma=0.0, which=which, OPinv=op, v0=v0, tol=LANCZOS_TOL,
+                               ncv=min(n - 1, max(2 * k + 1, k + 20)), maxiter=50 * n)
+        except spla.ArpackNoConvergence as exc:
+            raise SolverError(f"Lanczos did not converge to the {k} lowest eigenpairs ({len(exc.eigenvalues)} found)") from None
+        return mu, v
+
+    mus, vs = [], []
+    if index > 0:  # the most negative 1/mu are exactly the unstable pairs
+        mu, v = pairs(index, "SA")
+        if np.count_nonzero(mu < 0) != index:
+            raise SolverError(f"Lanczos found {np.count_nonzero(mu < 0)} of the {index} unstable directions the inertia counts")
+        mus.append(mu), vs.append(v)
+    want = None if count is None else count - index
+    k = want if want is not None else 6
+    while k is not None and k > 0:
+        mu, v = pairs(min(k, n - 2), "LA")
+        mu, v = mu[mu > 0], v[:, mu > 0]
+        if want is not None or (len(mu) and np.max(mu) >= below) or k >= n - 2:
+            if below is not None:
+                mu, v = mu[mu < below], v[:, mu < below]
+            mus.append(mu), vs.append(v)
+            break
+        if k >= MODES_LIMIT:
+            raise SolverError(f"more than {MODES_LIMIT} eigenvalues of the constrained Hessian lie below {below:g}")
+        k = min(2 * k, MODES_LIMIT)
+    mu = np.concatenate(mus) if mus else np.zeros(0)
+    v = np.hstack(vs) if vs else np.zeros((n, 0))
+    order = np.argsort(mu)
+    mu, v = mu[order], v[:, order]
+    norms = np.sqrt(np.maximum(np.einsum("ij,ij->j", v, np.column_stack([gmul(v[:, j]) for j in range(v.shape[1])]) if v.shape[1] else v), 0.0))
+    return mu, v / np.where(norms > 0, norms, 1.0)
 
 
 def least_norm_step(jac, rhs: np.ndarray) -> np.ndarray:
