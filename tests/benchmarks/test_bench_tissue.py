@@ -104,3 +104,54 @@ def test_hexagonal_stacks_between_plates(benchmark):
     for r in rows:
         print(r)
     assert all(r["reached"] and r["indices"] == [0, 0] for r in rows)
+
+
+def _descent_steps(k: int) -> dict:
+    """One saddle-free descent step on a k x k square stack (kicked off its stable state at v = 0.985, so the
+    gradient is not zero; every pair below the floor altered), by the sparse engine (Lanczos on the KKT factorisation)
+    and by the dense formula ``-Z U diag(1/max(|mu|, floor)) U^T Z^T grad L`` (QR null space, dense eigh) as
+    the baseline.  Reaches inside (``_descent``): the step is not public."""
+    import scipy.linalg as sla
+
+    from virtlab.discrete import cluster_start, project_onto_constraints, square_stack
+    from virtlab.discrete._descent import _multipliers, _step
+
+    st = cluster_start(square_stack(k), OMEGA, ORDER, volume=V0)
+    pr = st.problem
+    n = pr.n_x + pr.n_q
+    kick = np.random.default_rng(1).standard_normal(n)
+    x = project_onto_constraints(st, st.z[:n] + 1e-3 * kick / np.max(np.abs(kick)))
+    lam = _multipliers(st, x)
+    ev = pr.evaluate(np.concatenate([x, lam]), st.parameters)
+    sparse_s = best_of(lambda: _step(st, x, lam, ev, 0.1, False), 2)
+    _, step, _ = _step(st, x, lam, ev, 0.1, False)
+
+    def dense():
+        jac = ev.constraint_jacobian.toarray()
+        q, _ = np.linalg.qr(jac.T, mode="complete")
+        z = q[:, jac.shape[0]:]
+        g = np.concatenate([pr.system.metric(x), np.ones(pr.n_q)])
+        mu, u = sla.eigh(z.T @ (ev.hessian @ z), z.T @ (g[:, None] * z))
+        grad = ev.residual[:n]
+        return -z @ (u @ ((u.T @ (z.T @ grad)) / np.maximum(np.abs(mu), 0.1))), int(np.sum(mu < 0.1))
+
+    t = time.perf_counter()
+    ref, low = dense()
+    dense_s = time.perf_counter() - t
+    return {"cells": k * k, "unknowns": n, "pairs_below_floor": low, "sparse_s": sparse_s, "dense_s": dense_s,
+            "ratio": dense_s / sparse_s, "difference": float(np.max(np.abs(step - ref)) / np.max(np.abs(ref)))}
+
+
+@pytest.mark.benchmark(group="tissue-scale")
+def test_the_sparse_descent_step_against_the_dense_one(benchmark):
+    """The descent's saddle-free step (floor 0.1, as the search for other minima) on 5 x 5, 7 x 7 and 9 x 9 stacks: the sparse
+    engine against the dense eigenproblem it replaces, in the same run.  The dense cost grows as n^3 and needs n^2
+    memory (above 12 000 unknowns, 271 cells, it was refused); the sparse one as the factorisation and the number
+    of pairs below the floor."""
+    rows = [_descent_steps(k) for k in (5, 7, 9)]
+    benchmark.pedantic(lambda: None, rounds=1, iterations=1)
+    benchmark.extra_info.update({"rows": rows})
+    for r in rows:
+        print(r)
+    assert all(r["difference"] < 1e-8 for r in rows)
+    assert rows[-1]["ratio"] > rows[0]["ratio"]  # the gain grows with the cluster

@@ -289,8 +289,8 @@ def _settle(state: State, newton_first: bool, max_changes: int = 12, released_pa
 
     Newton first where the change is expected to be continuous (a contact that has just detached), else a
     descent (a contact that has just formed zips open or lets go).  A large cluster (a sparse KKT system, where
-    the descent's dense projections cost ``O(n^3)``) tries Newton first always; its state is taken only if it is
-    stable, overlap-free and no point contact pulls, else the descent decides.  A contact that the descent shortens to zero
+    a descent step costs several factorisations and a Lanczos run) tries Newton first always; its state is taken only
+    if it is stable, overlap-free and no point contact pulls, else the descent decides.  A contact that the descent shortens to zero
     detaches and the descent goes on on the new graph (a cell zipping onto one neighbour can let go of
     another); a free arc shortened to zero, or cells left overlapping, end it with the reason.
     """

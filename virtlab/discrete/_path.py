@@ -18,6 +18,9 @@ depend on the resolution):
   and Newton is tried again.  The string only has to bring an image into Newton's basin of the saddle: the
   barrier is the Newton-converged saddle's energy (to the solver's tolerance), not an image's.
 
+A sparse system (a large cluster) gets each image's steps from the KKT factorisation and the eigenpairs
+below the floor by Lanczos (:func:`._descent.steps_at`), so the string has no size limit.
+
 The barrier from ``a`` is ``E(saddle) - E(a)``.  A path on which cells would overlap, or a piece would vanish,
 leaves the contact graph: it is refused (the barrier between minima of different graphs is not computed).
 """
