@@ -93,3 +93,23 @@ def test_a_sparse_system_descends_from_its_saddle_to_a_stable_state(saddle):
     out = descend(saddle, spec.modes[:, 0], 0.05)
     assert out.index == 0 and out.residual < 1e-9
     assert out.energy < saddle.energy - 0.1  # the saddle's 3 unstable directions release energy of order 0.6
+
+
+def test_where_the_inertia_is_undecided_the_step_takes_the_pairs_below_the_floor_from_the_shifted_pencil(saddle):
+    """Reaches inside (``_descent._sparse_saddle_free``, not public): with the index unknown (as near a bifurcation,
+    where the sparse inertia is not decided) the pairs below the floor come from ``H - floor G``; the step is the
+    one with the index given, and the count of unstable pairs is the dense pencil's."""
+    from virtlab.discrete._descent import _multipliers, _sparse_saddle_free
+
+    pr = saddle.problem
+    n = pr.n_x + pr.n_q
+    spec = saddle.spectrum(3)
+    x = project_onto_constraints(saddle, saddle.z[:n] + 0.02 * (spec.modes[:, 0] - spec.modes[:, 1]))
+    lam = _multipliers(saddle, x)
+    ev = pr.evaluate(np.concatenate([x, lam]), saddle.parameters)
+    g = np.concatenate([pr.system.metric(x), np.ones(pr.n_q)])
+    factor = pr.state(np.concatenate([x, lam]), saddle.parameters).kkt_factor
+    known, count = _sparse_saddle_free(factor, ev, g, ev.residual[:n], 3, 0.05)
+    unknown, counted = _sparse_saddle_free(factor, ev, g, ev.residual[:n], None, 0.05)
+    assert count == counted == 3
+    assert np.max(np.abs(known - unknown)) < 1e-8 * np.max(np.abs(known))

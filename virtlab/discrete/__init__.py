@@ -13,7 +13,8 @@ Engine
 ------
 newton, initial_multipliers : stationary states (minima and saddles)
 constrained_spectrum, Spectrum, energy_along, project_onto_constraints, metric : stability (the index, counted in full)
-rigid_modes, quotient_gram : the rigid motions the gauge pins, and the metric modulo them (the spectrum's)
+rigid_modes, quotient_gram, quotient_metric : the rigid motions the gauge pins, and the metric modulo them (the spectrum's)
+lowest_modes : the lowest eigenpairs of a sparse KKT system (Lanczos on its factorisation; every unstable one)
 augmented_index : the index of a KKT matrix too large for a dense factorisation (from ``H + rho J^T J``)
 spectral, Spectral : the nodes, quadrature and differentiation of one spectral piece
 continuation, ContinuationOptions, Branch, BranchPoint, Event, Stop, StopReason : one pseudo-arclength engine
@@ -81,7 +82,17 @@ from ._newton import initial_multipliers, newton
 from ._problem import PARAMETER_NAMES, Cells, Geometry, ParameterName, Parameters, Problem, State
 from ._solver import DiscreteSolver, choose_resolution, feasibility_limit, force_free_between, symmetric_cell_stability
 from ._spectral import Spectral, spectral
-from ._stability import Spectrum, constrained_spectrum, energy_along, metric, project_onto_constraints, quotient_gram, rigid_modes
+from ._stability import (
+    Spectrum,
+    constrained_spectrum,
+    energy_along,
+    lowest_modes,
+    metric,
+    project_onto_constraints,
+    quotient_gram,
+    quotient_metric,
+    rigid_modes,
+)
 from ._symmetry import Symmetry, symmetry_of
 from ._system import Evaluation, Layout, System
 from ._topology import (Anchor, Approach, ComeApart, Kiss, Pin, body_label, point_forces, release, touch, Contact, PullSpec, Topology, WallContact, attach, closest_approaches, detach, least_gap,
@@ -99,7 +110,7 @@ __all__ = [
     "Branch", "BranchPoint", "Cells", "Cluster", "ContinuationOptions", "DiscreteSolver", "Evaluation", "Event", "EventKind",
     "Geometry", "Layout", "PARAMETER_NAMES", "ParameterName", "Parameters", "Path", "Piece", "Problem", "Spectrum", "State",
     "Stop", "StopReason", "System", "Transition", "Traversal", "centroid", "centroids", "choose_resolution",
-    "constrained_spectrum", "contact_straightness", "contact_tilts", "continuation", "critical_modes", "descend",
+    "constrained_spectrum", "lowest_modes", "quotient_metric", "contact_straightness", "contact_tilts", "continuation", "critical_modes", "descend",
     "distance_to_polyline", "doublet", "energy_along", "feasibility_limit", "follow", "force_free_between", "glue", "initial_multipliers", "stabilised", "Barrier", "fold_barrier", "EnergyPath", "IntermediateMinimum", "minimum_energy_path", "zip_point",
     "lattice_geometry", "lattice_start", "lattice_vectors", "neighbour_gap", "newton", "outline", "overlap_depth", "periodic_lattice",
     "project_onto_constraints", "Spectral", "spectral", "metric", "quotient_gram", "rigid_modes", "augmented_index",

@@ -95,20 +95,33 @@ def _factor_and_index(ev, m: int):
         return factor, None
 
 
-def _sparse_saddle_free(factor, g: np.ndarray, grad: np.ndarray, index: int, floor: float) -> np.ndarray:
-    """The saddle-free step ``-sum_i v_i (v_i^T grad) / max(|mu_i|, floor)`` of a sparse system: Newton's solve on
-    the gradient less its part along the pairs below ``floor`` (metric ``g``), those pairs' part by their eigenvalues."""
+def _sparse_saddle_free(factor, ev, g: np.ndarray, grad: np.ndarray, index: int | None, floor: float) -> tuple[np.ndarray, int]:
+    """``(step, index)``: the saddle-free step ``-sum_i v_i (v_i^T grad) / max(|mu_i|, floor)`` of a sparse system: Newton's
+    solve on the gradient less its part along the pairs below ``floor`` (metric ``g``), those pairs' part by their
+    eigenvalues.  Where the inertia does not decide the index (an eigenvalue near zero), the pairs below ``floor``
+    come from the pencil shifted by ``floor``, ``H - floor G``, whose index (far from any eigenvalue) says how many."""
     n = len(grad)
-    mu, v = lowest_modes(factor, n, lambda w: g * w, index, below=floor)
+    if index is None:
+        shift = np.concatenate([g, np.zeros(factor.size - n)])
+        shifted = factorize(ev.matrix() - floor * sp.diags(shift))
+        below = shifted.constrained_index(factor.size - n)
+        mu, v = lowest_modes(shifted, n, lambda w: g * w, below, count=below)
+        mu = mu + floor
+    else:
+        mu, v = lowest_modes(factor, n, lambda w: g * w, index, below=floor)
     c = v.T @ grad
     rest = factor.solve(np.concatenate([-(grad - g * (v @ c)), np.zeros(factor.size - n)]))[:n]
     rest -= v @ (v.T @ (g * rest))  # the low pairs' part of the solve is rounding only
-    return rest - v @ (c / np.maximum(np.abs(mu), floor))
+    return rest - v @ (c / np.maximum(np.abs(mu), floor)), int(np.count_nonzero(mu < 0))
 
 
-def _undecided(state_like: State, x: np.ndarray, lam: np.ndarray) -> SolverError:
-    return SolverError("the step needs the index of the state, and it is not decided here (near a bifurcation)",
-                       state=State(state_like.problem, np.concatenate([x, lam]), state_like.parameters))
+def _dense_allowed(state_like: State, x: np.ndarray, lam: np.ndarray, ev) -> None:
+    """A sparse system falls back on the dense eigenproblem only where its KKT matrix did not factorise (singular:
+    at a bifurcation) and it is small enough for dense algebra (:data:`._linalg.INERTIA_DENSE_LIMIT` rows)."""
+    if sp.issparse(ev.constraint_jacobian) and state_like.problem.size > INERTIA_DENSE_LIMIT:
+        raise SolverError(f"the KKT matrix is singular here (a bifurcation, or degenerate constraints) and the system has "
+                          f"{state_like.problem.size} rows, too many for the dense eigenproblem: no descent step",
+                          state=State(state_like.problem, np.concatenate([x, lam]), state_like.parameters))
 
 
 def _step(state_like: State, x: np.ndarray, lam: np.ndarray, ev, floor: float, newton: bool):
@@ -124,11 +137,14 @@ def _step(state_like: State, x: np.ndarray, lam: np.ndarray, ev, floor: float, n
             return grad, factor.solve(np.concatenate([-grad, np.zeros(pr.m)]))[:n], True
         except SolverError:
             pass
-    if factor is not None and factor.sparse and index is not None:
+    if factor is not None and factor.sparse:
         g = metric(State(pr, np.concatenate([x, lam]), state_like.parameters))
-        return grad, _sparse_saddle_free(factor, g, grad, index, floor), index == 0
-    if factor is not None and factor.sparse and factor.size > INERTIA_DENSE_LIMIT:
-        raise _undecided(state_like, x, lam)
+        try:
+            step, negatives = _sparse_saddle_free(factor, ev, g, grad, index, floor)
+        except SolverError as err:
+            raise SolverError(f"no descent step: {err}", state=State(pr, np.concatenate([x, lam]), state_like.parameters)) from None
+        return grad, step, negatives == 0
+    _dense_allowed(state_like, x, lam, ev)
     grad, z, mu, u = _reduced(state_like, x, lam, ev)
     coef = (u.T @ (z.T @ grad)) / np.maximum(np.abs(mu), floor)
     return grad, -z @ (u @ coef), bool(np.min(mu) > 0)
@@ -154,15 +170,15 @@ def steps_at(state_like: State, x: np.ndarray, floor: float) -> Steps:
     n = len(x)
     grad = ev.residual[:n]
     factor, index = _factor_and_index(ev, pr.m) if sp.issparse(ev.constraint_jacobian) else (None, None)
-    if factor is not None and index is not None:
+    if factor is not None:
         g = metric(State(pr, np.concatenate([x, lam]), state_like.parameters))
         jac = sp.csr_matrix(ev.constraint_jacobian)
         natural = factorize(sp.bmat([[sp.diags(g), jac.T], [jac, None]], format="csc")).solve(
             np.concatenate([-grad, np.zeros(pr.m)]))[:n]
         newton = factor.solve(np.concatenate([-grad, np.zeros(pr.m)]))[:n]
-        return Steps(grad, natural, _sparse_saddle_free(factor, g, grad, index, floor), newton, index)
-    if factor is not None and factor.size > INERTIA_DENSE_LIMIT:
-        raise _undecided(state_like, x, lam)
+        saddle_free, negatives = _sparse_saddle_free(factor, ev, g, grad, index, floor)
+        return Steps(grad, natural, saddle_free, newton, negatives)
+    _dense_allowed(state_like, x, lam, ev)
     grad, z, mu, u = _reduced(state_like, x, lam, ev)
     rg = u.T @ (z.T @ grad)  # the reduced gradient in the G-orthonormal eigenbasis
     return Steps(grad, -z @ (u @ rg), -z @ (u @ (rg / np.maximum(np.abs(mu), floor))), -z @ (u @ (rg / mu)), int(np.sum(mu < 0)))

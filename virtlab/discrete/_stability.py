@@ -135,7 +135,8 @@ def lowest_modes(factor, n: int, gmul, index: int, *, count: int | None = None, 
 
     ``factor``: the factorised KKT matrix ``[[H, J^T], [J, 0]]`` (``n`` unknowns first); ``gmul``: ``v -> G v``, the
     metric (definite on the null space of ``J``); ``index``: the number of negative eigenvalues (counted in full
-    from the inertia).  Returns all ``index`` unstable pairs and then the least positive ones: ``count`` pairs in
+    from the inertia; with it, Lanczos is asked for exactly the negative ``1/mu``, never for one of the crowd of
+    small positive ones, which it resolves slowly).  Returns all ``index`` unstable pairs and then the least positive ones: ``count`` pairs in
     all, or (``below``) every pair whose eigenvalue is below ``below``.  Lanczos in shift-invert mode about 0:
     ``OP = Z (Z^T H Z)^-1 Z^T G`` by one solve with the factor per product (see the module's text).
     """
