@@ -94,8 +94,8 @@ def _compress(rings: int) -> dict:
 
 @pytest.mark.benchmark(group="tissue-scale")
 def test_hexagonal_stacks_between_plates(benchmark):
-    """19 and 37 cells compressed to 1 % strain between adhesive plates; every target state stable.  (61 and 127
-    cells, the same function with rings=4 and 6, are in the README, with why 271 stops.)  Each size meets two events, one per
+    """19 and 37 cells compressed to 1 % strain between adhesive plates; every target state stable.  (61, 127 and
+    271 cells, the same function with rings=4, 6 and 9, are in the README.)  Each size meets two events, one per
     plate (a row of cells touching a plate together attaches in one event); the time goes into the relaxations
     after them and the continuation's sparse factorisations."""
     rows = [_compress(r) for r in (2, 3)]
