@@ -117,7 +117,9 @@ def _sparse_saddle_free(factor, ev, g: np.ndarray, grad: np.ndarray, index: int 
 
 def _dense_allowed(state_like: State, x: np.ndarray, lam: np.ndarray, ev) -> None:
     """A sparse system falls back on the dense eigenproblem only where its KKT matrix did not factorise (singular:
-    at a bifurcation) and it is small enough for dense algebra (:data:`._linalg.INERTIA_DENSE_LIMIT` rows)."""
+    at a bifurcation) or its index is not decided (a rank-deficient Jacobian), and only if it is small enough for
+    dense algebra (:data:`._linalg.INERTIA_DENSE_LIMIT` rows; the dense inertia decides the index up to that size,
+    so there an undecided index means a degenerate Jacobian)."""
     if sp.issparse(ev.constraint_jacobian) and state_like.problem.size > INERTIA_DENSE_LIMIT:
         raise SolverError(f"the KKT matrix is singular here (a bifurcation, or degenerate constraints) and the system has "
                           f"{state_like.problem.size} rows, too many for the dense eigenproblem: no descent step",
@@ -137,7 +139,7 @@ def _step(state_like: State, x: np.ndarray, lam: np.ndarray, ev, floor: float, n
             return grad, factor.solve(np.concatenate([-grad, np.zeros(pr.m)]))[:n], True
         except SolverError:
             pass
-    if factor is not None and factor.sparse:
+    if factor is not None and factor.sparse and (index is not None or pr.size > INERTIA_DENSE_LIMIT):
         g = metric(State(pr, np.concatenate([x, lam]), state_like.parameters))
         try:
             step, negatives = _sparse_saddle_free(factor, ev, g, grad, index, floor)
@@ -170,7 +172,7 @@ def steps_at(state_like: State, x: np.ndarray, floor: float) -> Steps:
     n = len(x)
     grad = ev.residual[:n]
     factor, index = _factor_and_index(ev, pr.m) if sp.issparse(ev.constraint_jacobian) else (None, None)
-    if factor is not None:
+    if factor is not None and (index is not None or pr.size > INERTIA_DENSE_LIMIT):
         g = metric(State(pr, np.concatenate([x, lam]), state_like.parameters))
         jac = sp.csr_matrix(ev.constraint_jacobian)
         natural = factorize(sp.bmat([[sp.diags(g), jac.T], [jac, None]], format="csc")).solve(
