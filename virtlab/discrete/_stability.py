@@ -128,6 +128,7 @@ def quotient_metric(state):
 
 LANCZOS_TOL = 1e-12  # relative accuracy of the Ritz values (ARPACK's tol)
 MODES_LIMIT = 400  # eigenpairs below a threshold that a sparse system may need: more than this is an error
+LANCZOS_RESTARTS = 1000  # ARPACK restarts: a bound on the time; not converging within it is an error with the reason
 
 
 def lowest_modes(factor, n: int, gmul, index: int, *, count: int | None = None, below: float | None = None):
@@ -152,7 +153,7 @@ def lowest_modes(factor, n: int, gmul, index: int, *, count: int | None = None, 
     def pairs(k: int, which: str):
         try:
             mu, v = spla.eigsh(a_op, k=k, M=m_op, sigma=0.0, which=which, OPinv=op, v0=v0, tol=LANCZOS_TOL,
-                               ncv=min(n - 1, max(2 * k + 1, k + 20)), maxiter=50 * n)
+                               ncv=min(n - 1, max(2 * k + 1, k + 20)), maxiter=LANCZOS_RESTARTS)
         except spla.ArpackNoConvergence as exc:
             raise SolverError(f"Lanczos did not converge to the {k} lowest eigenpairs ({len(exc.eigenvalues)} found)") from None
         return mu, v
