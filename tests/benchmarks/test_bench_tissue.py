@@ -76,12 +76,12 @@ def test_square_stacks_to_400_cells(benchmark):
     assert fit["iteration_s"] < 2.0, fit  # sparse LU of a 2D mesh: n^1.5 at best; dense: 3
 
 
-def _compress(rings: int) -> dict:
-    """A hexagonal stack (direct start at v = 0.985) between adhesive plates (omega_w = 4) closing in from 0.2 %
-    outside it to 1 % strain: the cells touch the plates (located contact events) and zip on."""
-    from virtlab.discrete import StopReason, extent, follow, hexagonal_stack, plates, with_walls, cluster_start
+def _compress(arr) -> dict:
+    """A stack (an arrangement, e.g. ``hexagonal_stack(9)`` or ``square_stack(20)``; direct start at v = 0.985) between
+    adhesive plates (omega_w = 4) closing in from 0.2 % outside it to 1 % strain: the cells touch the plates (located
+    contact events) and zip on."""
+    from virtlab.discrete import StopReason, extent, follow, plates, with_walls, cluster_start
 
-    arr = hexagonal_stack(rings)
     st = cluster_start(arr, OMEGA, ORDER, volume=V0)
     t = time.perf_counter()
     (_, _, y0), (_, _, y1) = extent(st, (0.0, 1.0))
@@ -95,10 +95,13 @@ def _compress(rings: int) -> dict:
 @pytest.mark.benchmark(group="tissue-scale")
 def test_hexagonal_stacks_between_plates(benchmark):
     """19 and 37 cells compressed to 1 % strain between adhesive plates; every target state stable.  (61, 127 and
-    271 cells, the same function with rings=4, 6 and 9, are in the README.)  Each size meets two events, one per
+    271 cells, ``_compress(hexagonal_stack(rings))`` with rings = 4, 6 and 9, and the 20 x 20 square stack,
+    ``_compress(square_stack(20))``, are in the README.)  Each size meets two events, one per
     plate (a row of cells touching a plate together attaches in one event); the time goes into the relaxations
     after them and the continuation's sparse factorisations."""
-    rows = [_compress(r) for r in (2, 3)]
+    from virtlab.discrete import hexagonal_stack
+
+    rows = [_compress(hexagonal_stack(r)) for r in (2, 3)]
     benchmark.pedantic(lambda: None, rounds=1, iterations=1)
     benchmark.extra_info.update({"rows": rows})
     for r in rows:
