@@ -112,7 +112,7 @@ def _study_start(arr: Arrangement, omega: float, order: int, first: float) -> tu
 
     The direct route is the one for square stacks and large clusters: their free-area state is unstable (a
     5 x 5 stack's has index 9) and far from the fixed-area one, and finding the stable state it decays into
-    takes a dense descent along each unstable mode.  Where the direct state is a saddle, or Newton from the cut
+    takes a descent along each unstable mode and its opposite.  Where the direct state is a saddle, or Newton from the cut
     circles fails (a long chain at large omega), the scan takes the other route and the follow decides.
     """
     try:
