@@ -225,6 +225,14 @@ def test_a_contact_that_vanishes_is_located_and_its_length_extrapolates_to_zero(
     assert 0 < l2 < l1 < 0.2
     zero = p2 - l2 * (p2 - p1) / (l2 - l1)
     assert zero == pytest.approx(e.parameter, abs=5 * (p1 - e.parameter) ** 2 / max(p1 - p2, 1e-12) + 1e-9)
+    # The energy released, old graph against new at the same load: the shape is continuous at the event, so only the
+    # adhesion of the contact length left at the located event (omega * l) and O(dp^2) remain.  Comparing the event's
+    # energy with the new state's at the load past it, as before, adds the load's work dE/dv dv (about 1e-4 here).
+    kv = next(i for i, c in enumerate(topology_of(e.before.problem.cluster).contacts) if tuple(sorted(c.cells)) == pair)
+    left = e.before.contact_lengths[kv]
+    work = abs(e.before.force("volume") * (e.parameter_after - e.parameter))
+    assert left < 1e-4 and work > 2 * 4.0 * left  # so the old comparison cannot pass the bound below
+    assert abs(e.released) <= 4.0 * left + 1e-9
 
 
 def test_the_scan_locates_the_least_energy_in_v_at_the_free_area_state(tmp_path):

@@ -365,8 +365,10 @@ def _settle(state: State, newton_first: bool, max_changes: int = 12, released_pa
 def _change_topology(e: Event, parameter: ParameterName, sense: float, remaining: list[float]):
     """The stable state on the new contact graph just past a topology event, or a :class:`Stop` saying why not.
 
-    Returns ``(state, parameter value, energy released)``; the energy released is the old graph's energy at
-    the event minus the new state's (at a load a relative :data:`BEYOND` further on).
+    Returns ``(state, parameter value, energy released)``; the energy released is the old graph's energy minus the
+    new state's, both at the new state's load (a relative :data:`BEYOND` past the event): the old graph's is carried
+    there to first order, ``E + dE/dp (p_next - p)``, with ``dE/dp`` its load's conjugate force (envelope theorem), so
+    a contact that vanishes continuously releases nothing, to ``O(BEYOND^2)``, rather than the work of the load step.
     """
     try:
         if e.kind == "point_releases":
@@ -389,7 +391,7 @@ def _change_topology(e: Event, parameter: ParameterName, sense: float, remaining
         except SolverError as err:
             failure = err
             continue
-        return s, p_next, e.energy - s.energy
+        return s, p_next, e.energy + e.state.force(parameter) * (p_next - e.parameter) - s.energy
     return Stop(StopReason.UNRESOLVED, f"{e.kind.replace('_', ' ')} at {parameter} = {e.parameter:.10g}: no stable state on the new contact "
                 f"graph ({failure})", e.parameter)
 
