@@ -26,5 +26,4 @@ output:
   figures: true
   formats:
   - png
-  - pdf
   shapes: 4

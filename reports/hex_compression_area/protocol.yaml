@@ -22,5 +22,4 @@ output:
   figures: true
   formats:
   - png
-  - pdf
   shapes: 4

@@ -24,5 +24,4 @@ output:
   figures: true
   formats:
   - png
-  - pdf
   shapes: 4
