@@ -1,7 +1,7 @@
 """The lowest eigenpairs of a sparse system (Lanczos on the KKT factorisation) and the descent built on them.
 
 A 5 x 5 square stack at 8 nodes a piece has a sparse KKT matrix (1813 rows).  Started from the cut circles at
-v = 0.91 it converges to a symmetric state of index 3.  The references are dense and written here: SciPy's null space
+v = 0.91 it converges to a symmetric state of index 3.  The references are dense and written here: a QR null space
 ``Z`` of the constraint Jacobian, the reduced Hessian ``Z^T H Z`` and the quotient metric assembled from the public
 ``metric`` and ``rigid_modes``, every eigenpair by ``scipy.linalg.eigh``.
 """

@@ -115,6 +115,12 @@ def _sparse_saddle_free(factor, ev, g: np.ndarray, grad: np.ndarray, index: int 
     return rest - v @ (c / np.maximum(np.abs(mu), floor)), int(np.count_nonzero(mu < 0))
 
 
+def _sparse_route(factor, index: int | None, size: int) -> bool:
+    """Whether the step comes from the sparse factorisation and Lanczos: a sparse KKT matrix that factorised, whose
+    index is known or which is too large for the dense fallback (its undecided index then comes from the shifted pencil)."""
+    return factor is not None and factor.sparse and (index is not None or size > INERTIA_DENSE_LIMIT)
+
+
 def _dense_allowed(state_like: State, x: np.ndarray, lam: np.ndarray, ev) -> None:
     """A sparse system falls back on the dense eigenproblem only where its KKT matrix did not factorise (singular:
     at a bifurcation) or its index is not decided (a rank-deficient Jacobian), and only if it is small enough for
@@ -139,7 +145,7 @@ def _step(state_like: State, x: np.ndarray, lam: np.ndarray, ev, floor: float, n
             return grad, factor.solve(np.concatenate([-grad, np.zeros(pr.m)]))[:n], True
         except SolverError:
             pass
-    if factor is not None and factor.sparse and (index is not None or pr.size > INERTIA_DENSE_LIMIT):
+    if _sparse_route(factor, index, pr.size):
         g = metric(State(pr, np.concatenate([x, lam]), state_like.parameters))
         try:
             step, negatives = _sparse_saddle_free(factor, ev, g, grad, index, floor)
@@ -172,7 +178,7 @@ def steps_at(state_like: State, x: np.ndarray, floor: float) -> Steps:
     n = len(x)
     grad = ev.residual[:n]
     factor, index = _factor_and_index(ev, pr.m) if sp.issparse(ev.constraint_jacobian) else (None, None)
-    if factor is not None and (index is not None or pr.size > INERTIA_DENSE_LIMIT):
+    if _sparse_route(factor, index, pr.size):
         g = metric(State(pr, np.concatenate([x, lam]), state_like.parameters))
         jac = sp.csr_matrix(ev.constraint_jacobian)
         natural = factorize(sp.bmat([[sp.diags(g), jac.T], [jac, None]], format="csc")).solve(

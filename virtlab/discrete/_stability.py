@@ -166,7 +166,7 @@ def lowest_modes(factor, n: int, gmul, index: int, *, count: int | None = None, 
         mus.append(mu), vs.append(v)
     want = None if count is None else count - index
     k = want if want is not None else 6
-    while k is not None and k > 0:
+    while k > 0:
         mu, v = pairs(min(k, n - 2), "LA")
         mu, v = mu[mu > 0], v[:, mu > 0]
         if want is not None or (len(mu) and np.max(mu) >= below) or k >= n - 2:
